@@ -1,0 +1,548 @@
+"""YAML configuration: load, validate, fill defaults, hash.
+
+Layers (as pyro2 does): packaged defaults, then the user's file, then overrides given as
+dotted paths (``plant.n_c=160``). Unknown keys are rejected with the closest valid key
+suggested. The resolved configuration is a plain nested dict, written next to every
+result (``config.yaml``) with its SHA-256 hash.
+
+Every error is a :class:`~phsdesign.errors.ConfigError` whose message names the key,
+what was expected and what was found.
+"""
+
+from __future__ import annotations
+
+import copy
+import difflib
+import hashlib
+import json
+from pathlib import Path
+
+import numpy as np
+import yaml
+
+from .errors import ConfigError
+from .expr import ExpressionError, compile_expression
+
+MODELS = ("timoshenko", "wave", "general")
+
+MODEL_DEFAULTS = {
+    "timoshenko": {
+        "domain": [0.0, 0.3],
+        "parameters": {"T": 3.4531e5, "rho": 0.0643, "EI": 37.0116, "I_rho": 2.1485e-6},
+        "boundary": {"left": "clamped", "right": ["force", "torque"]},
+        "n_c": 80,
+    },
+    "wave": {
+        "domain": [0.0, 1.0],
+        "parameters": {"T": 1.0, "rho": 1.0},
+        "boundary": {"left": "fixed", "right": ["force"]},
+        "n_c": 60,
+    },
+    "general": {
+        "domain": [0.0, 1.0],
+        "parameters": {},
+        "boundary": {"left": "clamped", "right": []},
+        "n_c": None,
+    },
+}
+MODEL_PORTS = {"timoshenko": ("force", "torque"), "wave": ("force",)}
+N_VARIABLES = {"timoshenko": 4, "wave": 2}
+LEFT_CHOICES = ("clamped", "fixed")
+
+DEFAULTS = {
+    "name": None,
+    "plant": {"model": "timoshenko"},
+    "design": {
+        "lqr": {"Q": 0.8, "R": 10.0, "N": None},
+        "K": None,
+        "R_c": 10.0,
+        "R_c_auto": {"safety": 0.5},
+        "riccati": {"method": "schur", "cross_check": None, "rtol": 1e-8, "refine": True},
+    },
+    "verify": {"n_c": 200, "baseline": {"Q": None, "R": None}},
+    "simulate": {
+        "t_end": 0.4,
+        "dt": 1.0e-5,
+        "initial": {"tip_force": 10.0, "tip_torque": 0.0},
+        "reference": [{"time": 0.2, "port": "force", "value": 100.0}],
+        "plant_n_c": 200,
+        "extra_initial": [],
+        "deformation": {"t_end": 0.2, "step_time": 0.1},
+    },
+}
+
+PLANT_KEYS = ("model", "domain", "parameters", "boundary", "n_c",
+              "variables", "kinds", "P1", "P0", "G0", "L")
+GENERAL_ONLY = ("variables", "kinds", "P1", "P0", "G0", "L")
+
+
+# --------------------------------------------------------------------------- helpers
+def _suggest(key, valid):
+    close = difflib.get_close_matches(str(key), list(valid), n=1, cutoff=0.5)
+    return f"did you mean {close[0]!r}?" if close else f"valid keys: {', '.join(valid)}"
+
+
+def _check_keys(d, valid, where):
+    for k in d:
+        if k not in valid:
+            path = f"{where}.{k}" if where else str(k)
+            raise ConfigError(path, f"one of the keys {list(valid)}", f"unknown key {k!r}",
+                              hint=_suggest(k, valid))
+
+
+def _type_name(v):
+    return type(v).__name__ if v is not None else "null"
+
+
+def _number(v, key, positive=False, integer=False, allow_none=False):
+    if v is None and allow_none:
+        return None
+    if isinstance(v, bool) or not isinstance(v, (int, float)):
+        raise ConfigError(key, "an integer" if integer else "a number",
+                          f"{_type_name(v)} {v!r}")
+    if integer and int(v) != v:
+        raise ConfigError(key, "an integer", repr(v))
+    if not np.isfinite(v):
+        raise ConfigError(key, "a finite number", repr(v))
+    if positive and v <= 0:
+        raise ConfigError(key, "a positive number", repr(v))
+    return int(v) if integer else float(v)
+
+
+def _merge(base, over):
+    out = copy.deepcopy(base)
+    for k, v in over.items():
+        if isinstance(v, dict) and isinstance(out.get(k), dict):
+            out[k] = _merge(out[k], v)
+        else:
+            out[k] = copy.deepcopy(v)
+    return out
+
+
+def parameter_function(value, key):
+    """A parameter as a function of zeta: a number or a safe expression of ``z``."""
+    if isinstance(value, bool):
+        raise ConfigError(key, "a number or an expression of z", f"bool {value!r}")
+    if isinstance(value, (int, float)):
+        v = float(value)
+        return lambda z: np.full(np.shape(z), v)
+    if isinstance(value, str):
+        try:
+            return compile_expression(value)
+        except ExpressionError as exc:
+            raise ConfigError(key, "a number or an expression of z", str(exc)) from None
+    raise ConfigError(key, "a number or an expression of z", f"{_type_name(value)} {value!r}")
+
+
+def weight_matrix(value, n, key, definite=False, allow_none=False):
+    """A weight: scalar (times I), list of n diagonal entries, or an n x n matrix.
+
+    Checked for shape, symmetry and (semi)definiteness.
+    """
+    if value is None:
+        if allow_none:
+            return None
+        raise ConfigError(key, "a number, a diagonal list or a matrix", "null")
+    if isinstance(value, bool) or isinstance(value, str) or isinstance(value, dict):
+        raise ConfigError(key, "a number, a diagonal list or a matrix",
+                          f"{_type_name(value)} {value!r}")
+    try:
+        M = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise ConfigError(key, "a number, a list or a matrix of numbers",
+                          f"{value!r}") from None
+    if M.ndim == 0:
+        M = float(M) * np.eye(n)
+    elif M.ndim == 1:
+        if M.shape != (n,):
+            raise ConfigError(key, f"a scalar, {n} diagonal entries or a {n}x{n} matrix",
+                              f"a list of {M.shape[0]} entries")
+        M = np.diag(M)
+    elif M.shape != (n, n):
+        raise ConfigError(key, f"a scalar, {n} diagonal entries or a {n}x{n} matrix",
+                          f"a {M.shape[0]}x{M.shape[1]} matrix" if M.ndim == 2
+                          else f"an array of shape {M.shape}")
+    if not np.all(np.isfinite(M)):
+        raise ConfigError(key, "finite entries", "inf or nan")
+    if not np.allclose(M, M.T, rtol=1e-12, atol=1e-14 * max(np.abs(M).max(), 1)):
+        raise ConfigError(key, "a symmetric matrix", "a non-symmetric one")
+    w = np.linalg.eigvalsh(0.5 * (M + M.T)).min()
+    tol = 1e-12 * max(np.abs(M).max(), 1e-300)
+    if definite and w <= tol:
+        raise ConfigError(key, "a positive definite matrix", f"min eigenvalue {w:.4g}")
+    if not definite and w < -tol:
+        raise ConfigError(key, "a positive semidefinite matrix", f"min eigenvalue {w:.4g}")
+    return M
+
+
+# --------------------------------------------------------------------------- loading
+def read_yaml(path) -> dict:
+    """Read a YAML mapping with yaml.safe_load; ConfigError for missing/bad files."""
+    p = Path(path)
+    if not p.exists():
+        raise ConfigError(str(p), "an existing config file", "no such file")
+    if p.is_dir():
+        raise ConfigError(str(p), "a YAML file", "a directory")
+    try:
+        data = yaml.safe_load(p.read_text())
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, "problem_mark", None)
+        where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark else ""
+        problem = getattr(exc, "problem", None) or str(exc).splitlines()[0]
+        raise ConfigError(str(p), "valid YAML", f"a syntax error{where}: {problem}") from None
+    except UnicodeDecodeError:
+        raise ConfigError(str(p), "a UTF-8 text file", "binary data") from None
+    if data is None:
+        data = {}
+    if not isinstance(data, dict):
+        raise ConfigError(str(p), "a YAML mapping at top level", _type_name(data))
+    return data
+
+
+def parse_override(text: str):
+    """``a.b.c=value`` -> (['a','b','c'], value), with value parsed as YAML."""
+    if "=" not in text:
+        raise ConfigError(f"override {text!r}", "KEY=VALUE with a dotted key", text)
+    key, _, raw = text.partition("=")
+    try:
+        val = yaml.safe_load(raw)
+    except yaml.YAMLError:
+        val = raw
+    return key.strip().split("."), val
+
+
+def set_dotted(d: dict, path, value):
+    """Set ``d[path[0]][path[1]]... = value``, creating dicts on the way."""
+    cur = d
+    for k in path[:-1]:
+        if not isinstance(cur.get(k), dict):
+            cur[k] = {}
+        cur = cur[k]
+    cur[path[-1]] = value
+
+
+def load_config(path, overrides=()) -> dict:
+    """Load, override (``['plant.n_c=160', ...]`` or (path, value) pairs) and resolve."""
+    raw = read_yaml(path)
+    for ov in overrides:
+        keys, val = parse_override(ov) if isinstance(ov, str) else ov
+        set_dotted(raw, list(keys), val)
+    if raw.get("name") is None:
+        raw["name"] = Path(path).stem
+    return resolve(raw, base_dir=Path(path).resolve().parent)
+
+
+def resolve(raw: dict, base_dir=None) -> dict:
+    """Validate ``raw`` and return the resolved configuration (defaults filled in).
+
+    ``base_dir`` resolves relative file paths (design.K) against the config's folder.
+    """
+    if not isinstance(raw, dict):
+        raise ConfigError("config", "a mapping", _type_name(raw))
+    _check_keys(raw, list(DEFAULTS), "")
+    for sect in ("plant", "design", "verify", "simulate"):
+        if sect in raw and not isinstance(raw[sect], dict):
+            raise ConfigError(sect, "a mapping", f"{_type_name(raw[sect])} {raw[sect]!r}")
+    cfg = {"name": raw.get("name") or "design"}
+    if not isinstance(cfg["name"], str):
+        raise ConfigError("name", "a string", f"{_type_name(cfg['name'])} {cfg['name']!r}")
+    cfg["plant"] = _resolve_plant(raw.get("plant", {}))
+    nc = cfg["plant"]["n_c"]
+    cfg["design"] = _resolve_design(raw.get("design", {}), nc, base_dir)
+    cfg["verify"] = _resolve_verify(raw.get("verify", {}), cfg["plant"], nc)
+    cfg["simulate"] = _resolve_simulate(raw.get("simulate", {}), cfg["plant"])
+    return cfg
+
+
+def n_variables(plant: dict) -> int:
+    if plant["model"] == "general":
+        return len(plant["variables"])
+    return N_VARIABLES[plant["model"]]
+
+
+def _resolve_plant(raw):
+    if not isinstance(raw, dict):
+        raise ConfigError("plant", "a mapping", _type_name(raw))
+    _check_keys(raw, PLANT_KEYS, "plant")
+    model = raw.get("model", "timoshenko")
+    if not isinstance(model, str) or model not in MODELS:
+        raise ConfigError("plant.model", f"one of {list(MODELS)}", repr(model),
+                          hint=_suggest(model, MODELS) if isinstance(model, str) else None)
+    if model != "general":
+        for k in GENERAL_ONLY:
+            if k in raw:
+                raise ConfigError(f"plant.{k}", f"no key {k!r} for model {model!r} "
+                                  "(it belongs to model 'general')", "the key")
+    d = _merge(MODEL_DEFAULTS[model], {k: v for k, v in raw.items() if k != "parameters"})
+    d["model"] = model
+
+    dom = d["domain"]
+    if not isinstance(dom, (list, tuple)) or len(dom) != 2:
+        raise ConfigError("plant.domain", "a list [a, b]", repr(dom))
+    a = _number(dom[0], "plant.domain[0]")
+    b = _number(dom[1], "plant.domain[1]")
+    if not b > a:
+        raise ConfigError("plant.domain", "a non-empty interval [a, b] with b > a",
+                          f"[{a}, {b}]" + (" (reversed)" if b < a else " (empty)"))
+    d["domain"] = [a, b]
+
+    if model == "general":
+        _resolve_general(raw, d)
+    params = raw.get("parameters", {})
+    if not isinstance(params, dict):
+        raise ConfigError("plant.parameters", "a mapping", _type_name(params))
+    valid_params = list(MODEL_DEFAULTS[model]["parameters"])
+    if model != "general":
+        _check_keys(params, valid_params, "plant.parameters")
+        d["parameters"] = {**MODEL_DEFAULTS[model]["parameters"], **params}
+    zs = np.linspace(a, b, 2001)
+    for k, v in d["parameters"].items():
+        f = parameter_function(v, f"plant.parameters.{k}")
+        vals = f(zs)
+        if not np.all(np.isfinite(vals)):
+            raise ConfigError(f"plant.parameters.{k}", "finite values on the domain",
+                              "inf or nan")
+        if vals.min() <= 0:
+            i = int(np.argmin(vals))
+            raise ConfigError(f"plant.parameters.{k}", "a positive value everywhere on "
+                              f"[{a}, {b}]", f"{vals[i]:.4g} at z = {zs[i]:.4g}")
+        if isinstance(v, (int, float)):
+            d["parameters"][k] = float(v)
+
+    bnd = d["boundary"]
+    if not isinstance(bnd, dict):
+        raise ConfigError("plant.boundary", "a mapping {left: ..., right: [...]}", repr(bnd))
+    _check_keys(bnd, ["left", "right"], "plant.boundary")
+    bnd = {**MODEL_DEFAULTS[model]["boundary"], **bnd}
+    if bnd["left"] not in LEFT_CHOICES:
+        raise ConfigError("plant.boundary.left", f"one of {list(LEFT_CHOICES)} "
+                          "(the scheme supports a clamped/fixed left end)", repr(bnd["left"]))
+    right = bnd["right"]
+    if isinstance(right, str):
+        right = [right]
+    if not isinstance(right, list) or not right:
+        raise ConfigError("plant.boundary.right", "a non-empty list of actuated ports",
+                          repr(right))
+    valid_ports = MODEL_PORTS.get(model) or tuple(d.get("ports", ()))
+    if model == "general":
+        valid_ports = tuple(v for v, k in zip(d["variables"], d["kinds"]) if k == "strain")
+    for p in right:
+        if p not in valid_ports:
+            raise ConfigError("plant.boundary.right", f"ports from {list(valid_ports)}",
+                              repr(p), hint=_suggest(p, valid_ports))
+    if len(set(right)) != len(right):
+        raise ConfigError("plant.boundary.right", "distinct ports", repr(right))
+    d["boundary"] = {"left": bnd["left"], "right": list(right)}
+
+    nv = n_variables(d)
+    nc = d["n_c"]
+    if nc is None:
+        raise ConfigError("plant.n_c", f"a positive multiple of {nv}", "nothing")
+    if isinstance(nc, bool) or not isinstance(nc, int) or nc <= 0 or nc % nv:
+        raise ConfigError("plant.n_c", f"a positive multiple of {nv} (the number of state "
+                          f"variables of model {model!r})", repr(nc))
+    return d
+
+
+def _resolve_general(raw, d):
+    for k in GENERAL_ONLY:
+        if k not in raw:
+            raise ConfigError(f"plant.{k}", f"a value (required for model 'general')",
+                              "nothing")
+    vars_ = raw["variables"]
+    if not isinstance(vars_, list) or not vars_ or not all(isinstance(v, str) for v in vars_):
+        raise ConfigError("plant.variables", "a list of variable names", repr(vars_))
+    n = len(vars_)
+    kinds = raw["kinds"]
+    if not isinstance(kinds, list) or len(kinds) != n or any(
+            k not in ("strain", "momentum") for k in kinds):
+        raise ConfigError("plant.kinds", f"a list of {n} entries 'strain' or 'momentum'",
+                          repr(kinds))
+    for k in ("P1", "P0", "G0"):
+        try:
+            M = np.asarray(raw[k], dtype=float)
+        except (TypeError, ValueError):
+            raise ConfigError(f"plant.{k}", f"a {n}x{n} matrix of numbers", repr(raw[k])) from None
+        if M.shape != (n, n):
+            raise ConfigError(f"plant.{k}", f"a {n}x{n} matrix", f"shape {M.shape}")
+        d[k] = M.tolist()
+    L = raw["L"]
+    if not isinstance(L, list) or len(L) != n:
+        raise ConfigError("plant.L", f"a list of {n} diagonal entries of L(z)", repr(L))
+    d["parameters"] = {f"L{i + 1}": v for i, v in enumerate(L)}
+    d["variables"], d["kinds"], d["L"] = list(vars_), list(kinds), list(L)
+
+
+def _resolve_design(raw, nc, base_dir):
+    if not isinstance(raw, dict):
+        raise ConfigError("design", "a mapping", _type_name(raw))
+    _check_keys(raw, list(DEFAULTS["design"]), "design")
+    d = _merge(DEFAULTS["design"], raw)
+    lqr = d["lqr"]
+    if not isinstance(lqr, dict):
+        raise ConfigError("design.lqr", "a mapping {Q:, R:, N:}", repr(lqr))
+    _check_keys(lqr, ["Q", "R", "N"], "design.lqr")
+    weight_matrix(lqr["Q"], nc, "design.lqr.Q")
+    if d["K"] is None:
+        # R's size is known only once the plant is built (number of ports); a scalar
+        # or diagonal is checked there. Type errors are caught here.
+        _weight_type(lqr["R"], "design.lqr.R")
+    else:
+        if not isinstance(d["K"], str):
+            raise ConfigError("design.K", "a path to a .npy/.npz file", repr(d["K"]))
+        p = Path(d["K"])
+        if not p.is_absolute() and base_dir is not None:
+            p = Path(base_dir) / p
+        if not p.exists():
+            raise ConfigError("design.K", "an existing .npy or .npz file", f"no file {str(p)!r}")
+        d["K"] = str(p)
+    rc = d["R_c"]
+    if rc != "auto":
+        if isinstance(rc, str):
+            raise ConfigError("design.R_c", "a positive number (alpha in R_c = alpha I) or "
+                              "'auto'", repr(rc), hint=_suggest(rc, ["auto"]))
+        _number(rc, "design.R_c", positive=True)
+        d["R_c"] = float(rc)
+    auto = d["R_c_auto"]
+    if not isinstance(auto, dict):
+        raise ConfigError("design.R_c_auto", "a mapping {safety: ...}", repr(auto))
+    _check_keys(auto, ["safety"], "design.R_c_auto")
+    s = _number(auto["safety"], "design.R_c_auto.safety", positive=True)
+    if not s < 1:
+        raise ConfigError("design.R_c_auto.safety", "a number in (0, 1)", repr(s))
+    ric = d["riccati"]
+    if not isinstance(ric, dict):
+        raise ConfigError("design.riccati", "a mapping {method:, cross_check:, rtol:}", repr(ric))
+    _check_keys(ric, ["method", "cross_check", "rtol", "refine"], "design.riccati")
+    if not isinstance(ric["refine"], bool):
+        raise ConfigError("design.riccati.refine", "true or false", repr(ric["refine"]))
+    from .riccati import METHODS
+    if ric["method"] not in METHODS:
+        raise ConfigError("design.riccati.method", f"one of {list(METHODS)}",
+                          repr(ric["method"]), hint=_suggest(ric["method"], METHODS))
+    cc = ric["cross_check"]
+    if cc is not None and cc is not False and cc not in METHODS:
+        raise ConfigError("design.riccati.cross_check", f"null (automatic), false or one of "
+                          f"{list(METHODS)}", repr(cc))
+    _number(ric["rtol"], "design.riccati.rtol", positive=True)
+    return d
+
+
+def _weight_type(v, key):
+    if v is None or isinstance(v, (bool, str, dict)):
+        raise ConfigError(key, "a number, a diagonal list or a matrix",
+                          f"{_type_name(v)} {v!r}")
+
+
+def _resolve_verify(raw, plant, nc):
+    if not isinstance(raw, dict):
+        raise ConfigError("verify", "a mapping", _type_name(raw))
+    _check_keys(raw, list(DEFAULTS["verify"]), "verify")
+    d = _merge(DEFAULTS["verify"], raw)
+    nv = n_variables(plant)
+    vals = d["n_c"] if isinstance(d["n_c"], list) else [d["n_c"]]
+    for v in vals:
+        if isinstance(v, bool) or not isinstance(v, int) or v <= 0 or v % nv:
+            raise ConfigError("verify.n_c", f"a positive multiple of {nv}", repr(v))
+    bl = d["baseline"]
+    if not isinstance(bl, dict):
+        raise ConfigError("verify.baseline", "a mapping {Q:, R:}", repr(bl))
+    _check_keys(bl, ["Q", "R"], "verify.baseline")
+    weight_matrix(bl["Q"], nc, "verify.baseline.Q", allow_none=True)
+    if bl["R"] is not None:
+        _weight_type(bl["R"], "verify.baseline.R")
+    return d
+
+
+def _resolve_simulate(raw, plant):
+    if not isinstance(raw, dict):
+        raise ConfigError("simulate", "a mapping", _type_name(raw))
+    _check_keys(raw, list(DEFAULTS["simulate"]), "simulate")
+    d = _merge(DEFAULTS["simulate"], raw)
+    t_end = _number(d["t_end"], "simulate.t_end", positive=True)
+    dt = _number(d["dt"], "simulate.dt", positive=True)
+    if dt > t_end:
+        raise ConfigError("simulate.dt", f"a step <= t_end = {t_end}", repr(dt))
+    d["t_end"], d["dt"] = t_end, dt
+    ports = plant["boundary"]["right"]
+    init_keys = ["tip_force", "tip_torque"]
+    for where, items in (("simulate.initial", [d["initial"]]),
+                         *((f"simulate.extra_initial[{i}]", [it])
+                           for i, it in enumerate(d["extra_initial"] or []))):
+        for it in items:
+            if not isinstance(it, dict):
+                raise ConfigError(where, "a mapping {tip_force:, tip_torque:}", repr(it))
+            _check_keys(it, init_keys, where)
+            for k, v in it.items():
+                _number(v, f"{where}.{k}")
+    if not isinstance(d["extra_initial"], list):
+        raise ConfigError("simulate.extra_initial", "a list of initial conditions",
+                          repr(d["extra_initial"]))
+    refs = d["reference"]
+    if not isinstance(refs, list):
+        raise ConfigError("simulate.reference", "a list of {time:, port:, value:}", repr(refs))
+    for i, r in enumerate(refs):
+        key = f"simulate.reference[{i}]"
+        if not isinstance(r, dict):
+            raise ConfigError(key, "a mapping {time:, port:, value:}", repr(r))
+        _check_keys(r, ["time", "port", "value"], key)
+        for k in ("time", "port", "value"):
+            if k not in r:
+                raise ConfigError(f"{key}.{k}", "a value", "nothing")
+        _number(r["time"], f"{key}.time")
+        _number(r["value"], f"{key}.value")
+        if r["port"] not in ports:
+            raise ConfigError(f"{key}.port", f"one of the actuated ports {ports}",
+                              repr(r["port"]))
+    pn = d["plant_n_c"]
+    nv = n_variables(plant)
+    if isinstance(pn, bool) or not isinstance(pn, int) or pn <= 0 or pn % nv:
+        raise ConfigError("simulate.plant_n_c", f"a positive multiple of {nv}", repr(pn))
+    df = d["deformation"]
+    if not isinstance(df, dict):
+        raise ConfigError("simulate.deformation", "a mapping {t_end:, step_time:}", repr(df))
+    _check_keys(df, ["t_end", "step_time"], "simulate.deformation")
+    _number(df["t_end"], "simulate.deformation.t_end", positive=True)
+    _number(df["step_time"], "simulate.deformation.step_time")
+    return d
+
+
+# --------------------------------------------------------------------------- use
+def config_hash(cfg: dict) -> str:
+    """SHA-256 of the canonical JSON of the resolved config (first 16 hex digits)."""
+    text = json.dumps(cfg, sort_keys=True, default=str, separators=(",", ":"))
+    return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+
+def build_pde(plant: dict):
+    """The :class:`~phsdesign.models.PortHamiltonianPDE` of a resolved ``plant`` section."""
+    from . import models
+
+    fns = {k: parameter_function(v, f"plant.parameters.{k}")
+           for k, v in plant["parameters"].items()}
+    ports = plant["boundary"]["right"]
+    if plant["model"] == "timoshenko":
+        return models.timoshenko(domain=plant["domain"], ports=ports, **fns)
+    if plant["model"] == "wave":
+        return models.wave(domain=plant["domain"], ports=ports, **fns)
+    return models.general(
+        plant["variables"], plant["kinds"], plant["P1"], plant["P0"], plant["G0"],
+        [fns[f"L{i + 1}"] for i in range(len(plant["variables"]))], plant["domain"],
+        {p: p for p in ports})
+
+
+def build_plant(cfg: dict, n_c: int | None = None):
+    """Discretize the config's plant at total state dimension ``n_c`` (default: plant.n_c)."""
+    from .discretize import discretize
+
+    plant = cfg["plant"]
+    nv = n_variables(plant)
+    n_c = plant["n_c"] if n_c is None else n_c
+    if isinstance(n_c, bool) or int(n_c) != n_c or n_c <= 0 or n_c % nv:
+        raise ConfigError("n_c", f"a positive multiple of {nv} (state variables of model "
+                          f"{plant['model']!r})", repr(n_c))
+    return discretize(build_pde(plant), int(n_c) // nv)
+
+
+def dump_yaml(cfg: dict) -> str:
+    return yaml.safe_dump(cfg, sort_keys=False, default_flow_style=None)

@@ -1,0 +1,216 @@
+"""Structure-preserving finite differences on staggered grids (paper Section 4.1).
+
+With N elements per state variable, h = 2 (b - a) / (2N + 1). Strain variables live at
+a + (j - 1/2) h, momentum variables at a + j h, j = 1..N; the last strain point is h
+from b, so the boundary effort at b = a + (N + 1/2) h enters as an input. The blocks
+are exactly those printed in the paper: D carries 1/h^2, F carries 1/(2h), Q carries h,
+so that D h and F h are the first-order difference and the two-point average.
+
+The result is a :class:`PHSystem` (J = -J^T, R = R^T >= 0, Q = Q^T > 0, B) whose energy
+H = 1/2 x^T Q x obeys dH/dt = y^T u - x^T Q R Q x exactly.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .errors import ConfigError
+from .models import PortHamiltonianPDE
+
+
+@dataclass(frozen=True)
+class PHSystem:
+    """Finite-dimensional port-Hamiltonian system, paper eq. (Sys:DiscretizedPlant).
+
+    x' = (J - R) Q x + B u,  y = B^T Q x.
+
+    Attributes
+    ----------
+    J, R, Q, B : ndarray
+    grid : dict
+        Variable name -> coordinates of its N grid points.
+    h : float
+        Grid step.
+    N : int
+        Elements per state variable; n_c = N * (number of variables).
+    pde : PortHamiltonianPDE
+        The plant this model discretizes (used by the reconstruction helpers).
+    input_names, output_names : tuple of str
+    """
+
+    J: np.ndarray
+    R: np.ndarray
+    Q: np.ndarray
+    B: np.ndarray
+    grid: dict
+    h: float
+    N: int
+    pde: PortHamiltonianPDE = field(repr=False)
+    input_names: tuple = ()
+    output_names: tuple = ()
+
+    @property
+    def A(self) -> np.ndarray:
+        """A = (J - R) Q."""
+        return (self.J - self.R) @ self.Q
+
+    @property
+    def C(self) -> np.ndarray:
+        """C = B^T Q (collocated output)."""
+        return self.B.T @ self.Q
+
+    @property
+    def n(self) -> int:
+        """State dimension n_c."""
+        return self.J.shape[0]
+
+    @property
+    def m(self) -> int:
+        """Number of inputs."""
+        return self.B.shape[1]
+
+    def block(self, i: int) -> slice:
+        """Slice of the state vector holding variable ``i``."""
+        return slice(i * self.N, (i + 1) * self.N)
+
+    def energy(self, x: np.ndarray) -> np.ndarray:
+        """H = 1/2 x^T Q x; ``x`` may be (n,) or (n, k) (one column per sample)."""
+        Qd = np.diag(self.Q)
+        return 0.5 * np.einsum("i...,i,i...->...", x, Qd, x)
+
+    def structure_errors(self) -> dict:
+        """Round-off checks of J = -J^T, R = R^T >= 0, Q = Q^T > 0 (relative)."""
+        nJ = max(np.linalg.norm(self.J), 1e-300)
+        nR = max(np.linalg.norm(self.R), 1.0)
+        nQ = max(np.linalg.norm(self.Q), 1e-300)
+        return {
+            "J_skew": float(np.linalg.norm(self.J + self.J.T) / nJ),
+            "R_sym": float(np.linalg.norm(self.R - self.R.T) / nR),
+            "R_min_eig": float(np.linalg.eigvalsh(0.5 * (self.R + self.R.T)).min()),
+            "Q_sym": float(np.linalg.norm(self.Q - self.Q.T) / nQ),
+            "Q_min_eig": float(np.linalg.eigvalsh(0.5 * (self.Q + self.Q.T)).min()),
+        }
+
+    def arrays(self) -> dict:
+        """The contract arrays: J R Q B A C and the grid (``grid_<variable>``), h, N."""
+        out = {"J": self.J, "R": self.R, "Q": self.Q, "B": self.B, "A": self.A, "C": self.C,
+               "h": np.float64(self.h), "N": np.int64(self.N)}
+        for name, pts in self.grid.items():
+            out[f"grid_{name}"] = pts
+        return out
+
+
+def grid_step(domain, N: int) -> float:
+    """h = 2 (b - a) / (2N + 1) (paper Section 4.1)."""
+    a, b = domain
+    return 2.0 * (b - a) / (2 * N + 1)
+
+
+def diff_matrices(N: int, h: float) -> tuple[np.ndarray, np.ndarray]:
+    """The paper's D (1/h^2, lower bidiagonal 1, -1) and F (1/(2h), lower bidiagonal 1, 1)."""
+    E = np.eye(N, k=-1)
+    D = (np.eye(N) - E) / h**2
+    F = (np.eye(N) + E) / (2.0 * h)
+    return D, F
+
+
+def discretize(pde: PortHamiltonianPDE, N: int) -> PHSystem:
+    """Staggered-grid finite differences of ``pde`` with ``N`` elements per variable.
+
+    Left end (zeta = a): the momentum co-energies vanish (clamped / fixed end).
+    Right end (zeta = b): the efforts of the ports in ``pde.ports`` are the inputs;
+    un-actuated strain efforts vanish (free end).
+
+    For the Timoshenko beam this reproduces the J, Q and B of the paper's Section 4.1
+    (with the zero columns of the clamped end removed from B).
+    """
+    if int(N) != N or N < 1:
+        raise ConfigError("plant.n_c", "a positive multiple of the number of variables",
+                          f"{N} elements")
+    N = int(N)
+    n = pde.n
+    a, b = pde.domain
+    h = grid_step(pde.domain, N)
+    j = np.arange(1, N + 1)
+    half, full = a + (j - 0.5) * h, a + j * h
+    pts = [half if k == "strain" else full for k in pde.kinds]
+    D, F = diff_matrices(N, h)
+    I = np.eye(N)
+    nc = n * N
+    J = np.zeros((nc, nc))
+    R = np.zeros((nc, nc))
+    sl = [slice(i * N, (i + 1) * N) for i in range(n)]
+    strain = [k == "strain" for k in pde.kinds]
+
+    for q, p in pde.pairs:
+        s = pde.P1[q, p]
+        J[sl[q], sl[p]] += s * D
+        J[sl[p], sl[q]] += -s * D.T
+    for r in range(n):
+        for c in range(n):
+            v = pde.P0[r, c]
+            if v == 0 or r == c:
+                continue
+            if strain[r] == strain[c]:
+                J[sl[r], sl[c]] += v * I / h
+            elif strain[r]:
+                J[sl[r], sl[c]] += v * F
+            else:
+                J[sl[r], sl[c]] += v * F.T
+    for r in range(n):
+        for c in range(n):
+            g = pde.G0[r, c]
+            if g == 0:
+                continue
+            if strain[r] != strain[c]:
+                raise ConfigError("plant.G0", "dissipation coupling variables on the same "
+                                  "grid (strain-strain or momentum-momentum)",
+                                  f"G0[{r},{c}] = {g} couples a strain and a momentum")
+            R[sl[r], sl[c]] += g * I / h
+
+    Qd = np.concatenate([h * pde.L_at(i, pts[i]) for i in range(n)])
+    if not np.all(np.isfinite(Qd)) or Qd.min() <= 0:
+        raise ConfigError("plant.parameters", "L(zeta) > 0 at every grid point",
+                          f"min {Qd.min():.4g}")
+    Q = np.diag(Qd)
+
+    eN = np.zeros(N)
+    eN[-1] = 1.0
+    cols = []
+    for pname, q in pde.ports.items():
+        col = np.zeros(nc)
+        for qq, p in pde.pairs:
+            if qq == q:
+                col[sl[p]] += pde.P1[q, p] * eN / h
+        for r in range(n):
+            v = pde.P0[r, q]
+            if v == 0 or r == q:
+                continue
+            if strain[r]:
+                # a strain row coupled to a strain effort at b: not on the grid of x_r
+                raise ConfigError("plant.P0", "no strain-strain coupling to an actuated port",
+                                  f"P0[{r},{q}] = {v}")
+            col[sl[r]] += v * eN / 2.0
+        cols.append(col)
+    B = np.column_stack(cols) if cols else np.zeros((nc, 0))
+    grid = {name: pts[i] for i, name in enumerate(pde.variables)}
+    return PHSystem(J=J, R=R, Q=Q, B=B, grid=grid, h=h, N=N, pde=pde,
+                    input_names=tuple(pde.ports), output_names=tuple(
+                        pde.output_names.get(p, p) for p in pde.ports))
+
+
+def eigenfrequencies(P: PHSystem, k: int | None = None) -> np.ndarray:
+    """Positive imaginary parts of lambda(A), ascending (rad/s): the open-loop
+    eigenfrequencies of a lossless plant. ``k`` limits the count."""
+    ev = np.linalg.eigvals(P.A)
+    w = np.sort(ev.imag[ev.imag > 1e-9 * max(np.abs(ev).max(), 1.0)])
+    return w if k is None else w[:k]
+
+
+def plant_summary(P: PHSystem, k: int = 5) -> dict:
+    """Sizes, structure checks and the lowest eigenfrequencies."""
+    return {"n_c": P.n, "N": P.N, "h": P.h, "inputs": list(P.input_names),
+            "structure_errors": P.structure_errors(),
+            "lowest_frequencies": eigenfrequencies(P, k).tolist()}

@@ -1,0 +1,94 @@
+"""A small safe evaluator for parameter expressions of the coordinate ``z``.
+
+Configs may come from others, so no Python ``eval``: the expression is parsed with
+:mod:`ast` and only numbers, the name ``z`` (and the constants ``pi``, ``e``), the
+operators + - * / ** and unary -, and calls of a whitelist of numpy functions are
+accepted. Anything else raises :class:`ExpressionError` naming what was found.
+"""
+
+from __future__ import annotations
+
+import ast
+import operator
+
+import numpy as np
+
+FUNCTIONS = {
+    name: getattr(np, name)
+    for name in ("sin", "cos", "tan", "exp", "log", "log10", "sqrt", "abs", "tanh", "sinh",
+                 "cosh", "arctan", "arcsin", "arccos", "minimum", "maximum")
+}
+CONSTANTS = {"pi": np.pi, "e": np.e}
+_BINOPS = {ast.Add: operator.add, ast.Sub: operator.sub, ast.Mult: operator.mul,
+           ast.Div: operator.truediv, ast.Pow: operator.pow}
+_UNOPS = {ast.USub: operator.neg, ast.UAdd: operator.pos}
+
+
+class ExpressionError(ValueError):
+    pass
+
+
+def _check(node):
+    if isinstance(node, ast.Expression):
+        return _check(node.body)
+    if isinstance(node, ast.Constant):
+        if isinstance(node.value, bool) or not isinstance(node.value, (int, float)):
+            raise ExpressionError(f"constant {node.value!r} is not a number")
+        return
+    if isinstance(node, ast.Name):
+        if node.id != "z" and node.id not in CONSTANTS:
+            raise ExpressionError(f"unknown name {node.id!r} (only z, pi, e)")
+        return
+    if isinstance(node, ast.BinOp):
+        if type(node.op) not in _BINOPS:
+            raise ExpressionError(f"operator {type(node.op).__name__} not allowed")
+        _check(node.left)
+        _check(node.right)
+        return
+    if isinstance(node, ast.UnaryOp):
+        if type(node.op) not in _UNOPS:
+            raise ExpressionError(f"operator {type(node.op).__name__} not allowed")
+        _check(node.operand)
+        return
+    if isinstance(node, ast.Call):
+        if not isinstance(node.func, ast.Name) or node.func.id not in FUNCTIONS:
+            what = node.func.id if isinstance(node.func, ast.Name) else ast.dump(node.func)
+            raise ExpressionError(f"function {what!r} not allowed (allowed: "
+                                  f"{', '.join(sorted(FUNCTIONS))})")
+        if node.keywords:
+            raise ExpressionError("keyword arguments not allowed")
+        for a in node.args:
+            _check(a)
+        return
+    raise ExpressionError(f"{type(node).__name__} not allowed")
+
+
+def _eval(node, z):
+    if isinstance(node, ast.Expression):
+        return _eval(node.body, z)
+    if isinstance(node, ast.Constant):
+        return float(node.value)
+    if isinstance(node, ast.Name):
+        return z if node.id == "z" else CONSTANTS[node.id]
+    if isinstance(node, ast.BinOp):
+        return _BINOPS[type(node.op)](_eval(node.left, z), _eval(node.right, z))
+    if isinstance(node, ast.UnaryOp):
+        return _UNOPS[type(node.op)](_eval(node.operand, z))
+    return FUNCTIONS[node.func.id](*(_eval(a, z) for a in node.args))
+
+
+def compile_expression(text: str):
+    """Compile ``text`` into a function of an array ``z``. Raises ExpressionError."""
+    try:
+        tree = ast.parse(str(text).strip(), mode="eval")
+    except SyntaxError as exc:
+        raise ExpressionError(f"syntax error in {text!r}: {exc.msg}") from None
+    _check(tree)
+
+    def f(z):
+        z = np.asarray(z, dtype=float)
+        with np.errstate(all="ignore"):
+            return np.broadcast_to(np.asarray(_eval(tree, z), dtype=float), z.shape).copy()
+
+    f.expression = str(text)
+    return f

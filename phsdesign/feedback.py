@@ -1,0 +1,88 @@
+"""State feedback K (Assump:A_BK) and the PBH controllability/observability tests.
+
+K comes from python-control's ``lqr`` (cost x^T Q x + u^T R u + 2 x^T N u), or from a
+user's file: Assump:A_BK only asks that A - B K be Hurwitz, whatever made it.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .errors import AssumptionError, ConfigError
+
+
+def spectral_abscissa(M: np.ndarray) -> float:
+    """max Re lambda(M)."""
+    return float(np.linalg.eigvals(M).real.max())
+
+
+def lqr_gain(A, B, Q, R, N=None) -> np.ndarray:
+    """LQR gain K = R^-1 (B^T S + N^T) by ``control.lqr``."""
+    import control
+
+    args = (A, B, Q, R) if N is None else (A, B, Q, R, N)
+    K, _, _ = control.lqr(*args)
+    return np.asarray(K, dtype=float)
+
+
+def check_hurwitz(M: np.ndarray, what: str, assumption: str) -> float:
+    """Spectral abscissa of ``M``; raise AssumptionError when it is >= 0."""
+    a = spectral_abscissa(M)
+    if not a < 0:
+        raise AssumptionError(f"Assumption {assumption} fails: {what} is not Hurwitz "
+                              f"(spectral abscissa {a:.3e} >= 0)")
+    return a
+
+
+def load_gain(path, shape, key="design.K") -> np.ndarray:
+    """Load a user-supplied K (.npy, or .npz with key 'K'), checked for shape."""
+    try:
+        obj = np.load(path, allow_pickle=False)
+    except FileNotFoundError:
+        raise ConfigError(key, "an existing .npy or .npz file", f"no file {str(path)!r}")
+    except (OSError, ValueError) as exc:
+        raise ConfigError(key, "a readable .npy or .npz file", f"{path}: {exc}")
+    if isinstance(obj, np.lib.npyio.NpzFile):
+        if "K" not in obj.files:
+            raise ConfigError(key, "an .npz file holding an array 'K'", f"keys {obj.files}")
+        obj = obj["K"]
+    K = np.asarray(obj, dtype=float)
+    if K.shape != tuple(shape):
+        raise ConfigError(key, f"an array of shape {tuple(shape)}", f"shape {K.shape}")
+    return K
+
+
+def pbh_uncontrollable(A, B, rtol=1e-8) -> list[complex]:
+    """Eigenvalues of A for which the PBH test fails: rank [A - lambda I, B] < n.
+
+    Uses the eigen-decomposition instead of the Kalman matrix [B, AB, ..., A^(n-1) B],
+    whose powers of A (entries ~1e6 raised to n_c) overflow for these plants. A mode
+    lambda with left eigenvector w is uncontrollable when ||w^H B|| <= rtol ||B|| (w
+    normalized). For repeated eigenvalues the rank of the block of left eigenvectors is
+    checked. Returns the list of failing eigenvalues (empty: controllable).
+    """
+    A = np.asarray(A, float)
+    B = np.asarray(B, float)
+    w, VL = np.linalg.eig(A.T)  # columns: left eigenvectors of A
+    VL = VL / np.linalg.norm(VL, axis=0)
+    nB = max(np.linalg.norm(B, 2), 1e-300)
+    scale = max(np.abs(w).max(), 1.0)
+    bad = []
+    used = np.zeros(len(w), bool)
+    for i in range(len(w)):
+        if used[i]:
+            continue
+        cluster = np.flatnonzero(np.abs(w - w[i]) <= 1e-8 * scale)
+        used[cluster] = True
+        W = VL[:, cluster]
+        # the cluster's modes are controllable when W^H B has rank len(cluster)
+        s = np.linalg.svd(W.conj().T @ B, compute_uv=False)
+        s = np.r_[s, np.zeros(max(0, len(cluster) - len(s)))]
+        if s[len(cluster) - 1] <= rtol * nB:
+            bad.append(complex(w[i]))
+    return bad
+
+
+def pbh_unobservable(A, C, rtol=1e-8) -> list[complex]:
+    """Eigenvalues failing the PBH observability test (dual of :func:`pbh_uncontrollable`)."""
+    return pbh_uncontrollable(np.asarray(A).T, np.asarray(C).T, rtol)

@@ -1,0 +1,195 @@
+"""The distributed port-Hamiltonian plants of the paper, eq. (Sys:Plant).
+
+A plant is
+
+    dz/dt = P1 d/dzeta (L(zeta) z) + (P0 - G0) L(zeta) z,   zeta in [a, b],
+
+with boundary inputs and collocated outputs. :class:`PortHamiltonianPDE` is that data
+model; :func:`timoshenko` and :func:`wave` are the two named instances of the paper
+(Section 4 and Example 1). :func:`general` builds one from user-given matrices.
+
+The staggered-grid discretization (:mod:`phsdesign.discretize`) needs the energy
+variables to come in conjugate pairs (a "strain" q and a "momentum" p with
+P1[q, p] = P1[p, q] != 0, all other entries of P1 zero) and a diagonal L. Both of the
+paper's examples have that form; :meth:`PortHamiltonianPDE.__post_init__` checks it.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Callable
+
+import numpy as np
+
+from .errors import ConfigError
+
+ParamFn = Callable[[np.ndarray], np.ndarray]
+
+
+@dataclass(frozen=True)
+class PortHamiltonianPDE:
+    """A 1D boundary-controlled port-Hamiltonian PDE, paper eq. (Sys:Plant).
+
+    Parameters
+    ----------
+    name : str
+        Model name (``timoshenko``, ``wave``, ``general``).
+    variables : tuple of str
+        Names of the energy variables z_1..z_n.
+    kinds : tuple of str
+        ``"strain"`` or ``"momentum"`` for each variable. Strains live on the half
+        grid (j - 1/2) h, momenta on the integer grid j h.
+    P1, P0, G0 : ndarray (n, n)
+        P1 = P1^T non-singular, P0 = -P0^T, G0 = G0^T >= 0.
+    L_diag : tuple of callables
+        The diagonal of L(zeta); each maps an array of zeta to positive values.
+    domain : (a, b)
+    ports : dict
+        Port name -> index of the strain variable whose co-energy is the boundary
+        effort at zeta = b (for the beam: force -> z1, torque -> z3).
+    output_names : dict
+        Port name -> name of the collocated output (velocity, angular velocity).
+    """
+
+    name: str
+    variables: tuple
+    kinds: tuple
+    P1: np.ndarray
+    P0: np.ndarray
+    G0: np.ndarray
+    L_diag: tuple
+    domain: tuple
+    ports: dict
+    output_names: dict = field(default_factory=dict)
+    parameters: dict = field(default_factory=dict)
+
+    def __post_init__(self):
+        n = len(self.variables)
+        for key in ("P1", "P0", "G0"):
+            M = np.asarray(getattr(self, key), dtype=float)
+            if M.shape != (n, n):
+                raise ConfigError(f"plant.{key}", f"a {n}x{n} matrix", f"shape {M.shape}")
+            object.__setattr__(self, key, M)
+        if len(self.kinds) != n or len(self.L_diag) != n:
+            raise ConfigError("plant", f"{n} kinds and {n} entries of L", "a mismatch")
+        if not np.allclose(self.P1, self.P1.T):
+            raise ConfigError("plant.P1", "a symmetric matrix", "a non-symmetric one")
+        if abs(np.linalg.det(self.P1)) < 1e-12:
+            raise ConfigError("plant.P1", "a non-singular matrix", "a singular one")
+        if not np.allclose(self.P0, -self.P0.T):
+            raise ConfigError("plant.P0", "a skew-symmetric matrix", "a non-skew one")
+        if not np.allclose(self.G0, self.G0.T) or np.linalg.eigvalsh(self.G0).min() < -1e-12:
+            raise ConfigError("plant.G0", "a symmetric positive semidefinite matrix",
+                              "one that is not")
+        for k in self.kinds:
+            if k not in ("strain", "momentum"):
+                raise ConfigError("plant.kinds", "'strain' or 'momentum'", repr(k))
+        self.pairs  # validates the pairing
+
+    @property
+    def n(self) -> int:
+        """Number of energy variables (state variables per grid point)."""
+        return len(self.variables)
+
+    @property
+    def pairs(self) -> list[tuple[int, int]]:
+        """Conjugate (strain, momentum) index pairs from the pattern of P1."""
+        out = []
+        for i, kind in enumerate(self.kinds):
+            nz = np.flatnonzero(np.abs(self.P1[i]) > 0)
+            if len(nz) != 1 or nz[0] == i or self.kinds[nz[0]] == kind:
+                raise ConfigError(
+                    "plant.P1",
+                    "one off-diagonal entry per row pairing a strain with a momentum "
+                    "(the form the staggered-grid scheme needs)",
+                    f"row {i} = {self.P1[i].tolist()}",
+                )
+            if kind == "strain":
+                out.append((i, int(nz[0])))
+        return out
+
+    def L_at(self, i: int, zeta) -> np.ndarray:
+        """Entry L_ii evaluated at the points ``zeta``."""
+        z = np.asarray(zeta, dtype=float)
+        return np.broadcast_to(np.asarray(self.L_diag[i](z), dtype=float), z.shape).copy()
+
+
+def _const_or_fn(value) -> ParamFn:
+    if callable(value):
+        return value
+    v = float(value)
+    return lambda z: np.full(np.shape(z), v)
+
+
+def timoshenko(T=3.4531e5, rho=0.0643, EI=37.0116, I_rho=2.1485e-6, domain=(0.0, 0.3),
+               ports=("force", "torque")) -> PortHamiltonianPDE:
+    """Timoshenko beam of the paper's Section 4.
+
+    z1 = w_zeta - phi (shear strain), z2 = rho w_t (transverse momentum),
+    z3 = phi_zeta (curvature), z4 = I_rho phi_t (angular momentum);
+    L = diag(T, 1/rho, EI, 1/I_rho). Clamped at zeta = a; force T z1(b) and torque
+    EI z3(b) are the inputs, the tip velocity and angular velocity the outputs.
+    Each parameter is a number or a callable of zeta.
+    """
+    fT, frho, fEI, fIr = (_const_or_fn(p) for p in (T, rho, EI, I_rho))
+    P1 = np.array([[0, 1, 0, 0], [1, 0, 0, 0], [0, 0, 0, 1], [0, 0, 1, 0]], float)
+    P0 = np.array([[0, 0, 0, -1], [0, 0, 0, 0], [0, 0, 0, 0], [1, 0, 0, 0]], float)
+    all_ports = {"force": 0, "torque": 2}
+    outs = {"force": "velocity", "torque": "angular_velocity"}
+    return PortHamiltonianPDE(
+        name="timoshenko",
+        variables=("shear_strain", "momentum", "curvature", "angular_momentum"),
+        kinds=("strain", "momentum", "strain", "momentum"),
+        P1=P1, P0=P0, G0=np.zeros((4, 4)),
+        L_diag=(fT, lambda z: 1.0 / frho(z), fEI, lambda z: 1.0 / fIr(z)),
+        domain=tuple(domain),
+        ports={p: all_ports[p] for p in ports},
+        output_names={p: outs[p] for p in ports},
+        parameters={"T": fT, "rho": frho, "EI": fEI, "I_rho": fIr},
+    )
+
+
+def wave(T=1.0, rho=1.0, domain=(0.0, 1.0), ports=("force",)) -> PortHamiltonianPDE:
+    """Vibrating string, the paper's Example 1 (spillover).
+
+    z1 = w_zeta (strain), z2 = rho w_t (momentum); P1 = [[0, 1], [1, 0]], P0 = G0 = 0,
+    L = diag(T, 1/rho). Fixed at zeta = a; the force T z1(b) is the input (Neumann
+    control) and the tip velocity the collocated output.
+    """
+    fT, frho = _const_or_fn(T), _const_or_fn(rho)
+    return PortHamiltonianPDE(
+        name="wave",
+        variables=("strain", "momentum"),
+        kinds=("strain", "momentum"),
+        P1=np.array([[0.0, 1.0], [1.0, 0.0]]), P0=np.zeros((2, 2)), G0=np.zeros((2, 2)),
+        L_diag=(fT, lambda z: 1.0 / frho(z)),
+        domain=tuple(domain),
+        ports={p: {"force": 0}[p] for p in ports},
+        output_names={p: "velocity" for p in ports},
+        parameters={"T": fT, "rho": frho},
+    )
+
+
+def general(variables, kinds, P1, P0, G0, L, domain, ports) -> PortHamiltonianPDE:
+    """A plant of the general class (Sys:Plant) from user-given matrices.
+
+    ``L`` is the list of diagonal entries of L(zeta) (numbers or callables);
+    ``ports`` maps a port name to a strain variable name.
+    """
+    variables = tuple(variables)
+    idx = {v: i for i, v in enumerate(variables)}
+    port_idx = {}
+    for pname, var in ports.items():
+        if var not in idx:
+            raise ConfigError(f"plant.boundary.right.{pname}", f"one of {list(variables)}",
+                              repr(var))
+        if kinds[idx[var]] != "strain":
+            raise ConfigError(f"plant.boundary.right.{pname}", "a strain variable",
+                              f"{var!r} is a momentum")
+        port_idx[pname] = idx[var]
+    return PortHamiltonianPDE(
+        name="general", variables=variables, kinds=tuple(kinds),
+        P1=np.asarray(P1, float), P0=np.asarray(P0, float), G0=np.asarray(G0, float),
+        L_diag=tuple(_const_or_fn(v) for v in L), domain=tuple(domain),
+        ports=port_idx, output_names={p: f"{p}_rate" for p in port_idx},
+    )

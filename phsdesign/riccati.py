@@ -1,0 +1,246 @@
+"""The SPR Riccati equation of the paper, eq. (AREFinal), and its Hamiltonian H_M.
+
+    A_K^T Q_c + Q_c A_K + 2 Q_c R_c Q_c + C_K = 0,   A_K = A - B K,
+    C_K = -(K^T C + C^T K).
+
+The symmetric positive definite solution wanted by Prop:Main is NOT the stabilizing
+one: it spans the anti-stable invariant subspace of H_M (eq. HamiltonianMatrix), so
+A_K + 2 R_c Q_c is anti-Hurwitz. Equivalently P = Q_c^-1 is the stabilizing solution
+of the dual equation
+
+    P A_K^T + A_K P + P C_K P + 2 R_c = 0,
+
+which has a positive constant term and an indefinite quadratic term: the form solved by
+Lanzon, Feng, Anderson & Rotkowitz (IEEE TAC 53(10), 2008). Three independent routes
+are offered (``schur``, ``scipy``, ``lanzon``); none of them flips a sign to make an
+answer look right, and :func:`solve_spr_are` refuses any solution that is not positive
+definite or whose relative residual is above ``rtol``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.linalg as sla
+
+from .errors import AssumptionError, SolverError
+
+METHODS = ("schur", "scipy", "lanzon")
+RESIDUAL_RTOL = 1e-8
+
+
+@dataclass(frozen=True)
+class RiccatiResult:
+    """Solution Q_c of (AREFinal) with its diagnostics."""
+
+    Qc: np.ndarray
+    method: str
+    residual: float  # relative residual, see :func:`are_residual`
+    iterations: int
+    min_eig: float
+    max_eig: float
+    refinement_steps: int = 0
+
+    @property
+    def cond(self) -> float:
+        return self.max_eig / self.min_eig
+
+
+def hamiltonian(A_K: np.ndarray, Rc: np.ndarray, C_K: np.ndarray) -> np.ndarray:
+    """H_M = [[A_K, 2 R_c], [-C_K, -A_K^T]], paper eq. (HamiltonianMatrix)."""
+    return np.block([[A_K, 2.0 * Rc], [-C_K, -A_K.T]])
+
+
+def imaginary_axis_distance(H: np.ndarray) -> tuple[float, float]:
+    """min |Re lambda(H)| and the same relative to ||H||_2-ish (Frobenius bound).
+
+    Returns ``(distance, relative_distance)``.
+    """
+    ev = np.linalg.eigvals(H)
+    d = float(np.min(np.abs(ev.real)))
+    return d, d / max(np.linalg.norm(H, 1), 1e-300)
+
+
+def are_residual(Qc, A_K, Rc, C_K) -> float:
+    """||A_K^T Q_c + Q_c A_K + 2 Q_c R_c Q_c + C_K||_F divided by the sum of the
+    norms of its four terms (a scale-free measure; 1e-16 is round-off)."""
+    t1 = A_K.T @ Qc
+    t3 = 2.0 * Qc @ Rc @ Qc
+    res = t1 + t1.T + t3 + C_K
+    scale = 2 * np.linalg.norm(t1) + np.linalg.norm(t3) + np.linalg.norm(C_K)
+    return float(np.linalg.norm(res) / max(scale, 1e-300))
+
+
+def split_indefinite(S: np.ndarray, rtol: float = 1e-13) -> tuple[np.ndarray, np.ndarray]:
+    """S = B1 B1^T - B2 B2^T for symmetric S, by a symmetric eigen-decomposition.
+
+    Eigenvalues below ``rtol * max|eig|`` are dropped; for S = K^T C + C^T K the rank
+    is at most 2m.
+    """
+    w, V = np.linalg.eigh(0.5 * (S + S.T))
+    tol = rtol * max(np.abs(w).max(), 1e-300)
+    pos, neg = w > tol, w < -tol
+    B1 = V[:, pos] * np.sqrt(w[pos])
+    B2 = V[:, neg] * np.sqrt(-w[neg])
+    return B1, B2
+
+
+def _schur(A_K, Rc, C_K):
+    """Ordered real Schur form of H_M, keeping the anti-stable invariant subspace."""
+    n = A_K.shape[0]
+    H = hamiltonian(A_K, Rc, C_K)
+    T, U, sdim = sla.schur(H, output="real", sort="rhp")
+    if sdim != n:
+        raise AssumptionError(
+            f"Assumption Rc fails: H_M has {sdim} eigenvalues in the open right half-plane, "
+            f"expected {n} (eigenvalues on or near the imaginary axis)")
+    U11, U21 = U[:n, :n], U[n:, :n]
+    Qc = np.linalg.solve(U11.T, U21.T).T  # U21 U11^-1
+    return 0.5 * (Qc + Qc.T), 1
+
+
+def _scipy(A_K, Rc, C_K):
+    """Dual equation P A_K^T + A_K P + P C_K P + 2 R_c = 0 with an indefinite R.
+
+    In scipy's form a^T X + X a - X b r^-1 b^T X + q = 0 with a = A_K^T, q = 2 R_c and
+    b r^-1 b^T = -C_K = B1 B1^T - B2 B2^T, i.e. b = [B1, B2], r = diag(I, -I). The
+    stabilizing P is Q_c^-1.
+    """
+    B1, B2 = split_indefinite(-C_K)
+    b = np.hstack([B1, B2])
+    r = np.diag(np.r_[np.ones(B1.shape[1]), -np.ones(B2.shape[1])])
+    try:
+        P = sla.solve_continuous_are(A_K.T, b, 2.0 * Rc, r)
+    except (np.linalg.LinAlgError, ValueError) as exc:
+        raise SolverError(f"scipy.linalg.solve_continuous_are failed on the dual of "
+                          f"(AREFinal): {exc}") from exc
+    P = 0.5 * (P + P.T)
+    return _inverse_spd(P, "P = Q_c^-1 (scipy route)"), 1
+
+
+def _lanzon(A_K, Rc, C_K, rtol=1e-13, maxiter=100):
+    """Recursive method of Lanzon et al. (2008) on the dual equation.
+
+    R(X) = X A + A^T X + X (B1 B1^T - B2 B2^T) X + C^T C with A = A_K^T, C^T C = 2 R_c
+    and B1 B1^T - B2 B2^T = C_K. Start from X_0 = 0; at step k solve the standard ARE
+    Z A_k + A_k^T Z - Z B2 B2^T Z + R(X_k) = 0 (A_k = A + C_K X_k) for its stabilizing
+    Z_k and set X_{k+1} = X_k + Z_k. Then R(X_{k+1}) = Z_k B1 B1^T Z_k >= 0, the
+    sequence increases monotonically to the stabilizing solution P, and Q_c = P^-1.
+    Stops when the relative residual reaches ``rtol`` (checked before each solve: late
+    constant terms are tiny and the standard solver may refuse them).
+    """
+    A = A_K.T
+    B1, B2 = split_indefinite(C_K)
+    n = A.shape[0]
+    X = np.zeros((n, n))
+    RX = 2.0 * Rc
+    scale0 = np.linalg.norm(RX)
+    it = 0
+    for it in range(1, maxiter + 1):
+        Ak = A + C_K @ X
+        if B2.shape[1] == 0:
+            Z = sla.solve_continuous_lyapunov(Ak.T, -RX)
+        else:
+            try:
+                Z = sla.solve_continuous_are(Ak, B2, RX, np.eye(B2.shape[1]))
+            except (np.linalg.LinAlgError, ValueError) as exc:
+                raise SolverError(f"Lanzon recursion, step {it}: standard ARE failed: {exc}"
+                                  ) from exc
+        Z = 0.5 * (Z + Z.T)
+        X = X + Z
+        ZB1 = Z @ B1
+        RX = ZB1 @ ZB1.T
+        XA = X @ A
+        scale = 2 * np.linalg.norm(XA) + np.linalg.norm(X @ C_K @ X) + scale0
+        if np.linalg.norm(RX) <= rtol * scale:
+            break
+    else:
+        raise SolverError(f"Lanzon recursion did not converge in {maxiter} steps")
+    return _inverse_spd(X, "P = Q_c^-1 (Lanzon route)"), it
+
+
+def _inverse_spd(P, what):
+    try:
+        c = sla.cho_factor(P)
+    except np.linalg.LinAlgError as exc:
+        raise SolverError(f"{what} is not positive definite; refusing it") from exc
+    Qc = sla.cho_solve(c, np.eye(P.shape[0]))
+    return 0.5 * (Qc + Qc.T)
+
+
+_SOLVERS = {"schur": _schur, "scipy": _scipy, "lanzon": _lanzon}
+
+
+def newton_refine(Qc, A_K, Rc, C_K, max_steps: int = 2):
+    """Newton steps on (AREFinal) from Q_c; keeps a step only if it lowers the residual.
+
+    The Newton correction Delta solves the Lyapunov equation
+    M^T Delta + Delta M = -Res(Q_c) with M = A_K + 2 R_c Q_c, which is anti-Hurwitz at
+    the wanted solution, so the equation is uniquely solvable. One step removes most
+    of the round-off left by the Schur route (cond(Q_c) ~ 5e5 amplifies it in R_c).
+    """
+    res = are_residual(Qc, A_K, Rc, C_K)
+    steps = 0
+    for _ in range(max_steps):
+        M = A_K + 2.0 * Rc @ Qc
+        t1 = A_K.T @ Qc
+        Res = t1 + t1.T + 2.0 * Qc @ Rc @ Qc + C_K
+        try:
+            Delta = sla.solve_continuous_lyapunov(M.T, -Res)
+        except (np.linalg.LinAlgError, ValueError):
+            break
+        Qn = Qc + 0.5 * (Delta + Delta.T)
+        rn = are_residual(Qn, A_K, Rc, C_K)
+        if not rn < res:
+            break
+        Qc, res, steps = Qn, rn, steps + 1
+    return Qc, steps
+
+
+def solve_spr_are(A_K: np.ndarray, Rc: np.ndarray, C_K: np.ndarray, method: str = "schur",
+                  rtol: float = RESIDUAL_RTOL, refine: bool = False) -> RiccatiResult:
+    """Symmetric positive definite solution Q_c of (AREFinal).
+
+    Parameters
+    ----------
+    A_K : ndarray (n, n)
+        A - B K, Hurwitz (Assump:A_BK).
+    Rc : ndarray (n, n)
+        R_c = R_c^T > 0.
+    C_K : ndarray (n, n)
+        -(K^T C + C^T K).
+    method : {'schur', 'scipy', 'lanzon'}
+    rtol : float
+        Largest accepted relative residual.
+    refine : bool
+        Apply :func:`newton_refine` to the method's answer (reported as
+        ``refinement_steps``).
+
+    Raises
+    ------
+    SolverError
+        If the solution is not positive definite or its residual exceeds ``rtol``.
+    AssumptionError
+        If H_M has eigenvalues on the imaginary axis (schur route).
+    """
+    try:
+        solver = _SOLVERS[method]
+    except KeyError:
+        raise ValueError(f"Unknown Riccati method {method!r}; expected one of {METHODS}")
+    Qc, iters = solver(A_K, Rc, C_K)
+    if not np.all(np.isfinite(Qc)):
+        raise SolverError(f"Riccati method {method!r} returned non-finite entries")
+    steps = 0
+    if refine:
+        Qc, steps = newton_refine(Qc, A_K, Rc, C_K)
+    w = np.linalg.eigvalsh(Qc)
+    if w[0] <= 0:
+        raise SolverError(f"Riccati method {method!r}: Q_c is not positive definite "
+                          f"(min eig {w[0]:.3e}); refusing it")
+    res = are_residual(Qc, A_K, Rc, C_K)
+    if not res <= rtol:
+        raise SolverError(f"Riccati method {method!r}: relative residual {res:.2e} exceeds "
+                          f"{rtol:.0e}; refusing the solution")
+    return RiccatiResult(Qc=Qc, method=method, residual=res, iterations=iters,
+                         min_eig=float(w[0]), max_eig=float(w[-1]), refinement_steps=steps)
