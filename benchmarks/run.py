@@ -1,0 +1,89 @@
+"""Benchmark runner behind ``make bench``.
+
+Each ``benchmarks/bench_*.py`` module defines ``BENCHMARKS``: a list of dicts with
+  name      case name
+  func      callable running one repetition (no arguments)
+  repeat    number of timed repetitions (after one untimed warm-up unless warmup=False)
+  target_s  the issue's target in seconds, or None
+  baseline  name of a case in the same run to divide by (ratio column), or None
+  setup     optional callable run once before the case
+Prints a Markdown table of medians; ``--json FILE`` also writes the numbers.
+Run: python benchmarks/run.py [-k SUBSTRING] [--repeat N] [--json FILE]
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib.util
+import json
+import statistics
+import sys
+import time
+from pathlib import Path
+
+HERE = Path(__file__).resolve().parent
+
+
+def load_cases(filter_=None):
+    cases = []
+    for path in sorted(HERE.glob("bench_*.py")):
+        spec = importlib.util.spec_from_file_location(path.stem, path)
+        mod = importlib.util.module_from_spec(spec)
+        spec.loader.exec_module(mod)
+        for c in mod.BENCHMARKS:
+            c = dict(c, module=path.stem)
+            if filter_ is None or filter_ in c["name"]:
+                cases.append(c)
+    return cases
+
+
+def time_case(c, repeat=None):
+    if c.get("setup"):
+        c["setup"]()
+    if c.get("warmup", True):
+        c["func"]()
+    n = repeat or c.get("repeat", 5)
+    ts = []
+    for _ in range(n):
+        t0 = time.perf_counter()
+        c["func"]()
+        ts.append(time.perf_counter() - t0)
+    return ts
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("-k", default=None, help="only cases whose name contains this")
+    ap.add_argument("--repeat", type=int, default=None)
+    ap.add_argument("--json", default=None)
+    args = ap.parse_args(argv)
+    cases = load_cases(args.k)
+    rows, med = [], {}
+    for c in cases:
+        print(f"running {c['name']} ...", file=sys.stderr, flush=True)
+        ts = time_case(c, args.repeat)
+        m = statistics.median(ts)
+        med[c["name"]] = m
+        rows.append((c, m, min(ts), len(ts)))
+    print("\n| case | median [s] | min [s] | runs | target [s] | within target | ratio to baseline |")
+    print("|---|---:|---:|---:|---:|:---:|---|")
+    out = []
+    for c, m, mn, n in rows:
+        tgt = c.get("target_s")
+        ok = "" if tgt is None else ("yes" if m <= tgt else "NO")
+        base = c.get("baseline")
+        ratio = ""
+        if base and base in med:
+            ratio = f"{med[base] / m:.2f}x faster than {base}" if m > 0 else ""
+        print(f"| {c['name']} | {m:.4f} | {mn:.4f} | {n} | "
+              f"{'' if tgt is None else f'{tgt:g}'} | {ok} | {ratio} |")
+        out.append({"name": c["name"], "median_s": m, "min_s": mn, "runs": n,
+                    "target_s": tgt, "baseline": base,
+                    "baseline_median_s": med.get(base) if base else None})
+    if args.json:
+        Path(args.json).write_text(json.dumps(out, indent=2))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
