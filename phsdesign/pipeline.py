@@ -11,6 +11,7 @@ import time
 from dataclasses import dataclass, field
 
 import numpy as np
+import scipy.linalg as sla
 
 from . import config as config_mod
 from .controller import SPRController, build_controller, kyp_certificate, matching_errors
@@ -18,12 +19,17 @@ from .discretize import PHSystem
 from .errors import AssumptionError, SolverError
 from .feedback import check_hurwitz, lqr_gain, load_gain, spectral_abscissa
 from .riccati import RiccatiResult, hamiltonian, solve_spr_are
+from .threads import blas_threads
 
-#: Assump:Rc is taken to fail when an eigenvalue of H_M has |Re| below this multiple of
-#: ||H_M||_1. Dense eigenvalues of a non-normal matrix are exact to about
-#: eps * ||H|| * cond; imaginary eigenvalues in Jordan blocks (where they appear as alpha
-#: crosses its bound) split by about sqrt(eps) * ||H||, so the tolerance sits above that.
-IMAG_AXIS_RTOL = 1e-8
+#: Assump:Rc: an eigenvalue of H_M counts as imaginary when |Re lambda| is below this
+#: many times its own round-off uncertainty eps * ||H_M||_F * kappa(lambda) (kappa: the
+#: eigenvalue condition number 1/|y^H x| from the left/right eigenvectors). A relative
+#: test against ||H_M|| alone fails here: ||H_M|| grows like 1/h^2 while LQR leaves the
+#: high-frequency eigenvalues of A_K (and hence of H_M) only slightly damped.
+NOISE_FACTOR = 100.0
+#: Eigenvalues with |Re| above this fraction of ||H_M||_F are off the axis whatever their
+#: condition number (kappa would have to exceed 1e10); only the others need eigenvectors.
+CANDIDATE_RTOL = 1e-6
 #: Cross-check by a second Riccati method up to this size (issue: n_c <= 400).
 CROSS_CHECK_MAX_N = 400
 CROSS_CHECK_RTOL = 1e-8
@@ -36,41 +42,82 @@ class RcCheck:
     alpha: float
     admissible: bool
     distance: float  # min |Re lambda(H_M)|
-    relative_distance: float  # distance / ||H_M||_1
+    relative_distance: float  # distance / ||H_M||_F
+    noise_ratio: float  # min over eigenvalues of |Re lambda| / (eps ||H_M||_F kappa)
     n_rhp: int
 
 
-def check_rc(A_K, C_K, alpha: float, rtol: float = IMAG_AXIS_RTOL) -> RcCheck:
-    """Assump:Rc for R_c = alpha I: H_M has no eigenvalue within rtol*||H_M|| of iR."""
+def check_rc(A_K, C_K, alpha: float) -> RcCheck:
+    """Assump:Rc for R_c = alpha I: H_M (eq. HamiltonianMatrix) has no imaginary eigenvalue.
+
+    An eigenvalue is taken as imaginary when |Re lambda| <= NOISE_FACTOR * eps *
+    ||H_M||_F * kappa(lambda); besides, exactly n eigenvalues must lie in the open right
+    half-plane (the spectrum of a Hamiltonian matrix is symmetric about iR).
+    """
     n = A_K.shape[0]
     H = hamiltonian(A_K, alpha * np.eye(n), C_K)
+    nH = float(np.linalg.norm(H))
     ev = np.linalg.eigvals(H)
-    d = float(np.min(np.abs(ev.real)))
-    nH = float(np.linalg.norm(H, 1))
-    n_rhp = int(np.sum(ev.real > rtol * nH))
-    ok = d > rtol * nH and n_rhp == n
+    re = np.abs(ev.real)
+    d = float(re.min())
+    n_rhp = int(np.sum(ev.real > 0))
+    cand = re < CANDIDATE_RTOL * nH
+    ratio = float("inf")
+    if cand.any():
+        w, VL, VR = sla.eig(H, left=True, right=True)
+        VL = VL / np.linalg.norm(VL, axis=0)
+        VR = VR / np.linalg.norm(VR, axis=0)
+        kappa = 1.0 / np.maximum(np.abs(np.sum(VL.conj() * VR, axis=0)), 1e-300)
+        floor = np.finfo(float).eps * nH * kappa
+        ratio = float(np.min(np.abs(w.real) / floor))
+        n_rhp = int(np.sum(w.real > 0))
+    ok = ratio > NOISE_FACTOR and n_rhp == n
     return RcCheck(alpha=float(alpha), admissible=bool(ok), distance=d,
-                   relative_distance=d / nH, n_rhp=n_rhp)
+                   relative_distance=d / nH, noise_ratio=ratio, n_rhp=n_rhp)
 
 
-def admissible_alpha_bound(A_K, C_K, start: float = 1.0, rel: float = 1e-3,
+def admissible(A_K, C_K, alpha: float) -> bool:
+    """alpha is admissible: Assump:Rc holds AND the anti-stable solution is Q_c > 0.
+
+    Measured on the beam (n_c = 320, alpha = 0.05): after a pair of eigenvalues of H_M
+    has met on the imaginary axis and left it again, Assump:Rc holds once more but the
+    anti-stable solution of (AREFinal) is indefinite (all three methods agree). The
+    eigenvalue test alone is therefore not enough to bracket alpha.
+    """
+    if not check_rc(A_K, C_K, alpha).admissible:
+        return False
+    from .riccati import _schur
+
+    try:
+        Qc, _ = _schur(A_K, alpha * np.eye(A_K.shape[0]), C_K)
+    except (AssumptionError, np.linalg.LinAlgError):
+        return False
+    try:
+        sla.cho_factor(Qc)
+    except np.linalg.LinAlgError:
+        return False
+    return True
+
+
+def admissible_alpha_bound(A_K, C_K, start: float = 1.0, rel: float = 5e-3,
                            max_expand: int = 60) -> tuple[float, float]:
     """Bracket [lo, hi] of the largest admissible alpha (R_c = alpha I), by bisection.
 
-    Small alpha is always admissible when A_K is Hurwitz (H_M tends to the block
-    triangular [[A_K, 0], [-C_K, -A_K^T]]), so the search starts from ``start`` and
-    expands the bracket by factors of 4, then bisects in log scale until hi/lo < 1 + rel.
-    The admissible set is assumed to be an interval (0, alpha*); only the bracket's
-    ends are certified. Returns (lo, hi) with lo admissible and hi not; hi = inf when
-    no inadmissible alpha was found.
+    Admissible means :func:`admissible`: Assump:Rc and Q_c > 0. Small alpha is always
+    admissible when A_K is Hurwitz (H_M tends to the block triangular
+    [[A_K, 0], [-C_K, -A_K^T]] and Q_c grows like 1/alpha), so the search starts from
+    ``start``, expands the bracket by factors of 4, then bisects in log scale until
+    hi/lo < 1 + rel. The admissible set is assumed to be an interval (0, alpha*); only
+    the bracket's ends are certified. Returns (lo, hi) with lo admissible and hi not;
+    hi = inf when no inadmissible alpha was found.
     """
     lo, hi = None, None
     a = float(start)
-    if check_rc(A_K, C_K, a).admissible:
+    if admissible(A_K, C_K, a):
         lo = a
         for _ in range(max_expand):
             a *= 4.0
-            if not check_rc(A_K, C_K, a).admissible:
+            if not admissible(A_K, C_K, a):
                 hi = a
                 break
             lo = a
@@ -80,7 +127,7 @@ def admissible_alpha_bound(A_K, C_K, start: float = 1.0, rel: float = 1e-3,
         hi = a
         for _ in range(max_expand):
             a /= 4.0
-            if check_rc(A_K, C_K, a).admissible:
+            if admissible(A_K, C_K, a):
                 lo = a
                 break
             hi = a
@@ -88,7 +135,7 @@ def admissible_alpha_bound(A_K, C_K, start: float = 1.0, rel: float = 1e-3,
             return 0.0, hi
     while hi / lo > 1.0 + rel:
         mid = np.sqrt(lo * hi)
-        if check_rc(A_K, C_K, mid).admissible:
+        if admissible(A_K, C_K, mid):
             lo = mid
         else:
             hi = mid
@@ -198,6 +245,11 @@ def design(cfg, n_c: int | None = None, plant: PHSystem | None = None) -> Design
     """
     if not isinstance(cfg, dict):
         cfg = config_mod.load_config(cfg)
+    with blas_threads(2 * (cfg["plant"]["n_c"] if n_c is None else n_c)):
+        return _design(cfg, n_c, plant)
+
+
+def _design(cfg, n_c, plant) -> Design:
     t = {}
     t0 = time.perf_counter()
     P = plant if plant is not None else config_mod.build_plant(cfg, n_c)
@@ -235,15 +287,26 @@ def design(cfg, n_c: int | None = None, plant: PHSystem | None = None) -> Design
             raise AssumptionError(
                 f"Assumption Rc fails: H_M has eigenvalues on the imaginary axis for "
                 f"R_c = {alpha:g} I at n_c = {P.n} (min |Re lambda| = {chk.distance:.2e}, "
-                f"{chk.relative_distance:.1e} of ||H_M||); admissible alpha < {hi:.3g} "
+                f"{chk.noise_ratio:.2g} times its round-off level); admissible alpha < {hi:.3g} "
                 f"(alpha = {lo:.3g} passes); use design.R_c: auto")
     t["assumption_rc"] = time.perf_counter() - t0
 
     t0 = time.perf_counter()
     Rc = alpha * np.eye(P.n)
     ric_cfg = dcfg["riccati"]
-    ric = solve_spr_are(A_K, Rc, C_K, ric_cfg["method"], rtol=ric_cfg["rtol"],
-                        refine=ric_cfg["refine"])
+    try:
+        ric = solve_spr_are(A_K, Rc, C_K, ric_cfg["method"], rtol=ric_cfg["rtol"],
+                            refine=ric_cfg["refine"])
+    except SolverError as exc:
+        if "not positive definite" not in str(exc):
+            raise
+        lo, hi = admissible_alpha_bound(A_K, C_K, start=alpha)
+        raise AssumptionError(
+            f"no positive definite Q_c for R_c = {alpha:g} I at n_c = {P.n}: H_M has no "
+            f"imaginary eigenvalues, but its anti-stable solution of (AREFinal) is "
+            f"indefinite (eigenvalues of H_M crossed the imaginary axis at a smaller "
+            f"alpha); admissible alpha < {hi:.3g} (alpha = {lo:.3g} passes); use "
+            f"design.R_c: auto") from exc
     cross = ric_cfg["cross_check"]
     if cross is None:
         cross = ("scipy" if ric.method != "scipy" else "schur") if P.n <= CROSS_CHECK_MAX_N \
@@ -282,7 +345,8 @@ def design(cfg, n_c: int | None = None, plant: PHSystem | None = None) -> Design
                               "Ac": spectral_abscissa(ctrl.Ac)},
         "H_M_imaginary_axis_distance": {"absolute": chk.distance,
                                         "relative": chk.relative_distance,
-                                        "tolerance_relative": IMAG_AXIS_RTOL},
+                                        "noise_ratio": chk.noise_ratio,
+                                        "noise_factor_required": NOISE_FACTOR},
         "matching_errors": match,
         "kyp_certificate": kyp,
         "structure_errors": P.structure_errors(),

@@ -1,0 +1,32 @@
+"""BLAS thread control for small dense problems.
+
+Measured on this project's 2-core machine (NUMERICS.md, "BLAS threads"): for the
+80..400-state matrices of the design pipeline, multithreaded OpenBLAS is 2-3x slower
+than one thread (thread start-up and contention dominate), and far slower when other
+processes share the cores. :func:`blas_threads` limits every BLAS library loaded in the
+process (numpy's and scipy's) for the duration of a block.
+"""
+
+from __future__ import annotations
+
+import contextlib
+
+#: Below this matrix order a single BLAS thread is faster (measured, see module doc).
+SINGLE_THREAD_BELOW = 1000
+
+
+@contextlib.contextmanager
+def blas_threads(n: int | None = None, limit: int | None = None):
+    """Limit BLAS to ``limit`` threads (default: 1 when ``n`` < SINGLE_THREAD_BELOW).
+
+    With ``n`` >= SINGLE_THREAD_BELOW and no ``limit``, nothing is changed.
+    """
+    if limit is None:
+        if n is not None and n >= SINGLE_THREAD_BELOW:
+            yield
+            return
+        limit = 1
+    from threadpoolctl import threadpool_limits
+
+    with threadpool_limits(limits=limit, user_api="blas"):
+        yield
