@@ -1,0 +1,323 @@
+"""Batch parameter sweeps: a grid of config overrides -> design (+ verify) per point.
+
+Each point is a resolved config (base config + dotted overrides such as
+``design.R_c=2``). Points run in parallel processes (or on a Dask cluster); a failed
+point (bad input, inadmissible alpha, non-positive Q_c, unstable verification) is
+recorded with its reason and does not stop the sweep. Every finished point is written
+at once to ``points/<config hash>.json``, so an interrupted sweep resumes: a re-run
+skips points whose result exists for the same resolved config hash (``force`` redoes
+them).
+"""
+
+from __future__ import annotations
+
+import csv
+import io as _io
+import itertools
+import os
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import yaml
+
+from . import config as config_mod
+from .errors import AssumptionError, ConfigError, SolverError
+
+SWEEP_FILE_KEYS = ("config", "grid", "verify_nc", "name", "jobs")
+CSV_FIELDS = ("status", "reason", "alpha", "riccati_residual", "min_eig_Qc", "abscissa_A_BK",
+              "abscissa_A_LC", "observer_decay_rate", "verify_nc", "verdict", "stable",
+              "closed_loop_max_real", "noise_floor", "margin", "wall_time_s", "config_hash")
+
+
+@dataclass(frozen=True)
+class SweepSpec:
+    """What to sweep: a base config file, grids of values per dotted key, verify size."""
+
+    config: Path
+    grid: dict  # dotted key -> list of values (ordered)
+    verify_nc: int | None = None
+    name: str | None = None
+
+    @property
+    def keys(self) -> list[str]:
+        return list(self.grid)
+
+    def points(self) -> list[dict]:
+        """The Cartesian product of the grids, in order (first key slowest)."""
+        vals = [self.grid[k] for k in self.keys]
+        return [dict(zip(self.keys, combo)) for combo in itertools.product(*vals)]
+
+
+def parse_grid(items) -> dict:
+    """``["design.R_c=0.5,1,2", ...]`` -> {"design.R_c": [0.5, 1, 2]} (values as YAML)."""
+    grid = {}
+    for it in items:
+        if "=" not in it:
+            raise ConfigError(f"--grid {it!r}", "KEY=V1,V2,... with a dotted config key", it)
+        key, _, raw = it.partition("=")
+        key = key.strip()
+        vals = []
+        for v in raw.split(","):
+            v = v.strip()
+            if not v:
+                raise ConfigError(f"--grid {key}", "a comma-separated list of values", raw)
+            vals.append(yaml.safe_load(v))
+        if key in grid:
+            raise ConfigError(f"--grid {key}", "each key once", "a repeated key")
+        grid[key] = vals
+    return grid
+
+
+def is_sweep_file(path) -> bool:
+    """A YAML whose top level is a sweep description (has ``grid`` and ``config``)."""
+    try:
+        data = config_mod.read_yaml(path)
+    except ConfigError:
+        return False
+    return "grid" in data and "config" in data
+
+
+def load_sweep_file(path) -> SweepSpec:
+    """configs/sweeps/*.yaml: {config: ../beam.yaml, grid: {key: [values]}, verify_nc: N}."""
+    path = Path(path)
+    data = config_mod.read_yaml(path)
+    for k in data:
+        if k not in SWEEP_FILE_KEYS:
+            raise ConfigError(f"{path}: {k}", f"one of the sweep keys {list(SWEEP_FILE_KEYS)}",
+                              f"unknown key {k!r}", hint=config_mod._suggest(k, SWEEP_FILE_KEYS))
+    cfgp = Path(data["config"])
+    if not cfgp.is_absolute():
+        cfgp = (path.parent / cfgp).resolve()
+    grid = data["grid"]
+    if not isinstance(grid, dict) or not grid:
+        raise ConfigError(f"{path}: grid", "a mapping {dotted.key: [values]}", repr(grid))
+    for k, v in grid.items():
+        if not isinstance(v, list) or not v:
+            raise ConfigError(f"{path}: grid.{k}", "a non-empty list of values", repr(v))
+    vn = data.get("verify_nc")
+    if vn is not None and (isinstance(vn, bool) or not isinstance(vn, int) or vn <= 0):
+        raise ConfigError(f"{path}: verify_nc", "a positive integer", repr(vn))
+    return SweepSpec(config=cfgp, grid=dict(grid), verify_nc=vn, name=data.get("name"))
+
+
+def validate_grid_keys(spec: SweepSpec):
+    """Each grid key must be a valid config path: resolve the first value of every key."""
+    for k, vals in spec.grid.items():
+        try:
+            config_mod.load_config(spec.config, [(k.split("."), vals[0])])
+        except ConfigError as exc:
+            if "unknown key" in str(exc):
+                raise ConfigError(f"--grid {k}", "a valid dotted config key", str(exc)) from None
+
+
+# ------------------------------------------------------------------ one point
+def run_point(config_path: str, overrides: dict, verify_nc, points_dir: str,
+              force: bool = False) -> dict:
+    """Design (and verify) one grid point; never raises for a failed point.
+
+    Returns the row: the parameters, status (``ok``, ``unstable``, ``failed``,
+    ``invalid``, ``error``), reason, metrics, wall time, config hash and ``skipped`` when
+    the result was read back from ``points_dir``.
+    """
+    from . import io
+
+    t0 = time.perf_counter()
+    row = {"params": dict(overrides)}
+    try:
+        cfg = config_mod.load_config(config_path, [(k.split("."), v)
+                                                   for k, v in overrides.items()])
+    except ConfigError as exc:
+        row.update(status="invalid", reason=str(exc), wall_time_s=time.perf_counter() - t0)
+        return row
+    h = config_mod.config_hash({"cfg": cfg, "verify_nc": verify_nc})
+    target = Path(points_dir) / f"{h}.json"
+    if target.exists() and not force:
+        import json
+
+        try:
+            old = json.loads(target.read_text())
+            old["skipped"] = True
+            return old
+        except (OSError, ValueError):
+            pass  # unreadable: redo the point
+    row["config_hash"] = h
+    try:
+        row.update(_evaluate(cfg, verify_nc))
+    except (AssumptionError, SolverError) as exc:
+        row.update(status="failed", reason=str(exc))
+        if "Assumption Rc" in str(exc) or "no positive definite Q_c" in str(exc):
+            row["inadmissible_alpha"] = True
+    except ConfigError as exc:
+        row.update(status="invalid", reason=str(exc))
+    except Exception as exc:  # a bug or a numerical library error: record, go on
+        row.update(status="error", reason=f"{type(exc).__name__}: {exc}")
+    row["wall_time_s"] = time.perf_counter() - t0
+    row["skipped"] = False
+    io.save_json(target, row)
+    return row
+
+
+def _evaluate(cfg, verify_nc) -> dict:
+    from .pipeline import design
+
+    d = design(cfg)
+    s = d.summary()
+    out = {
+        "status": "ok", "reason": "",
+        "alpha": d.alpha,
+        "riccati_residual": s["riccati"]["relative_residual"],
+        "min_eig_Qc": s["riccati"]["min_eig_Qc"],
+        "abscissa_A_BK": s["spectral_abscissa"]["A_BK"],
+        "abscissa_A_LC": s["spectral_abscissa"]["A_LC"],
+        "observer_decay_rate": -s["spectral_abscissa"]["A_LC"],
+    }
+    if verify_nc:
+        out.update(_verify(d, verify_nc))
+    return out
+
+
+def _verify(d, n) -> dict:
+    from .verify import verify_design
+
+    r = verify_design(d, n)
+    out = {"verify_nc": n, "verdict": r.verdict, "stable": bool(r.stable),
+           "closed_loop_max_real": r.max_real, "noise_floor": r.noise_floor,
+           "margin": -r.max_real}
+    if not r.stable:
+        out.update(status="unstable", reason=f"closed loop unstable at n = {n}: {r.verdict}")
+    return out
+
+
+# ------------------------------------------------------------------ the sweep
+@dataclass
+class SweepResult:
+    spec: SweepSpec
+    rows: list = field(default_factory=list)
+    wall_time_s: float = 0.0
+
+    @property
+    def counts(self) -> dict:
+        c = {}
+        for r in self.rows:
+            c[r["status"]] = c.get(r["status"], 0) + 1
+        c["skipped"] = sum(bool(r.get("skipped")) for r in self.rows)
+        return c
+
+
+def _progress(done, total, t0, stream=sys.stderr):
+    if not stream.isatty():
+        return
+    w = 30
+    k = int(w * done / max(total, 1))
+    el = time.perf_counter() - t0
+    stream.write(f"\r[{'#' * k}{'.' * (w - k)}] {done}/{total} points, {el:.1f} s")
+    if done == total:
+        stream.write("\n")
+    stream.flush()
+
+
+def run_sweep(spec: SweepSpec, out, jobs: int | None = None, force: bool = False,
+              executor: str = "process", scheduler: str | None = None,
+              progress: bool = True) -> SweepResult:
+    """Run every grid point of ``spec`` and write sweep.csv, sweep.json and plots to ``out``.
+
+    ``executor``: ``process`` (concurrent.futures, ``jobs`` processes, default the number
+    of cores) or ``dask`` (an existing cluster at ``scheduler``, or a LocalCluster).
+    """
+    from . import io
+
+    out = Path(out)
+    points_dir = out / "points"
+    points_dir.mkdir(parents=True, exist_ok=True)
+    validate_grid_keys(spec)
+    pts = spec.points()
+    jobs = jobs or os.cpu_count() or 1
+    args = [(str(spec.config), p, spec.verify_nc, str(points_dir), force) for p in pts]
+    t0 = time.perf_counter()
+    rows = [None] * len(pts)
+    tick = (lambda d: _progress(d, len(pts), t0)) if progress else (lambda d: None)
+    if executor == "process":
+        if jobs == 1:
+            for i, a in enumerate(args):
+                rows[i] = run_point(*a)
+                tick(i + 1)
+        else:
+            from concurrent.futures import ProcessPoolExecutor, as_completed
+            import multiprocessing as mp
+
+            ctx = mp.get_context("spawn" if sys.platform == "darwin" else "fork")
+            with ProcessPoolExecutor(max_workers=jobs, mp_context=ctx) as ex:
+                futs = {ex.submit(run_point, *a): i for i, a in enumerate(args)}
+                for k, f in enumerate(as_completed(futs)):
+                    rows[futs[f]] = f.result()
+                    tick(k + 1)
+    elif executor == "dask":
+        rows = _run_dask(args, jobs, scheduler, tick)
+    else:
+        raise ConfigError("--executor", "'process' or 'dask'", repr(executor))
+    res = SweepResult(spec=spec, rows=rows, wall_time_s=time.perf_counter() - t0)
+    write_outputs(res, out)
+    return res
+
+
+def _run_dask(args, jobs, scheduler, tick):
+    try:
+        from dask.distributed import Client, LocalCluster, as_completed
+    except ImportError:
+        raise ConfigError("--executor dask", "the optional extra "
+                          "(pip install 'phsdesign[distributed]')", "dask not installed") from None
+    cluster = None
+    if scheduler:
+        client = Client(scheduler)
+    else:
+        cluster = LocalCluster(n_workers=jobs, threads_per_worker=1, processes=True,
+                               dashboard_address=None)
+        client = Client(cluster)
+    try:
+        futs = [client.submit(run_point, *a, pure=False) for a in args]
+        index = {f.key: i for i, f in enumerate(futs)}
+        rows = [None] * len(args)
+        for k, f in enumerate(as_completed(futs)):
+            rows[index[f.key]] = f.result()
+            tick(k + 1)
+        return rows
+    finally:
+        client.close()
+        if cluster is not None:
+            cluster.close()
+
+
+def write_outputs(res: SweepResult, out: Path):
+    """sweep.csv, sweep.json and the heat maps."""
+    from . import io
+
+    keys = res.spec.keys
+    buf = _io.StringIO()
+    w = csv.writer(buf)
+    w.writerow(keys + list(CSV_FIELDS))
+    for r in res.rows:
+        w.writerow([r["params"].get(k) for k in keys] + [_fmt(r.get(f)) for f in CSV_FIELDS])
+    io.atomic_write_text(out / "sweep.csv", buf.getvalue())
+    summary = {"config": str(res.spec.config), "grid": res.spec.grid,
+               "verify_nc": res.spec.verify_nc, "counts": res.counts,
+               "wall_time_s": res.wall_time_s, "versions": io.package_versions(),
+               "points": res.rows}
+    io.save_json(out / "sweep.json", summary)
+    if len([k for k in keys if len(res.spec.grid[k]) > 1]) >= 1:
+        from . import plots
+
+        for metric in ("margin", "observer_decay_rate"):
+            if metric == "margin" and not res.spec.verify_nc:
+                continue
+            fig = plots.sweep_heatmap(res, metric)
+            io.save_figure(fig, out / f"sweep_{metric}.png")
+
+
+def _fmt(v):
+    if v is None:
+        return ""
+    if isinstance(v, float):
+        return f"{v:.6g}"
+    return v
