@@ -15,6 +15,7 @@ import copy
 import difflib
 import hashlib
 import json
+import re
 from pathlib import Path
 
 import numpy as np
@@ -143,7 +144,7 @@ def weight_matrix(value, n, key, definite=False, allow_none=False):
         if allow_none:
             return None
         raise ConfigError(key, "a number, a diagonal list or a matrix", "null")
-    if isinstance(value, bool) or isinstance(value, str) or isinstance(value, dict):
+    if isinstance(value, (bool, str, dict)):
         raise ConfigError(key, "a number, a diagonal list or a matrix",
                           f"{_type_name(value)} {value!r}")
     try:
@@ -176,15 +177,36 @@ def weight_matrix(value, n, key, definite=False, allow_none=False):
 
 
 # --------------------------------------------------------------------------- loading
+class _SafeLoader(yaml.SafeLoader):
+    """yaml.SafeLoader (plain data only, no Python objects) that also reads ``1e-5`` and
+    ``3.4531e5`` as numbers.
+
+    PyYAML follows YAML 1.1, whose floats need a dot and a signed exponent, so a plain
+    ``dt: 1e-5`` would arrive as the string '1e-5' and be rejected as "not a number".
+    YAML 1.2 (and every reader of the config) takes it as a float.
+    """
+
+
+_SafeLoader.add_implicit_resolver(
+    "tag:yaml.org,2002:float",
+    re.compile(r"^[-+]?[0-9][0-9_]*(?:\.[0-9_]*)?[eE][-+]?[0-9]+$"),
+    list("-+0123456789"))
+
+
+def safe_load(text):
+    """``yaml.safe_load`` with YAML 1.2 floats (see :class:`_SafeLoader`)."""
+    return yaml.load(text, Loader=_SafeLoader)  # a SafeLoader subclass: no code runs
+
+
 def read_yaml(path) -> dict:
-    """Read a YAML mapping with yaml.safe_load; ConfigError for missing/bad files."""
+    """Read a YAML mapping with :func:`safe_load`; ConfigError for missing/bad files."""
     p = Path(path)
     if not p.exists():
         raise ConfigError(str(p), "an existing config file", "no such file")
     if p.is_dir():
         raise ConfigError(str(p), "a YAML file", "a directory")
     try:
-        data = yaml.safe_load(p.read_text())
+        data = safe_load(p.read_text())
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
         where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark else ""
@@ -205,7 +227,7 @@ def parse_override(text: str):
         raise ConfigError(f"override {text!r}", "KEY=VALUE with a dotted key", text)
     key, _, raw = text.partition("=")
     try:
-        val = yaml.safe_load(raw)
+        val = safe_load(raw)
     except yaml.YAMLError:
         val = raw
     return key.strip().split("."), val
@@ -347,7 +369,7 @@ def _resolve_plant(raw):
 def _resolve_general(raw, d):
     for k in GENERAL_ONLY:
         if k not in raw:
-            raise ConfigError(f"plant.{k}", f"a value (required for model 'general')",
+            raise ConfigError(f"plant.{k}", "a value (required for model 'general')",
                               "nothing")
     vars_ = raw["variables"]
     if not isinstance(vars_, list) or not vars_ or not all(isinstance(v, str) for v in vars_):
@@ -387,6 +409,12 @@ def _resolve_design(raw, nc, base_dir):
         # R's size is known only once the plant is built (number of ports); a scalar
         # or diagonal is checked there. Type errors are caught here.
         _weight_type(lqr["R"], "design.lqr.R")
+        if lqr["N"] is not None:
+            # the column count (number of inputs) is checked once the plant is built
+            Nx = _weight_type(lqr["N"], "design.lqr.N")
+            if Nx.ndim != 2 or Nx.shape[0] != nc:
+                raise ConfigError("design.lqr.N", f"a {nc} x (number of inputs) matrix",
+                                  f"an array of shape {Nx.shape}")
     else:
         if not isinstance(d["K"], str):
             raise ConfigError("design.K", "a path to a .npy/.npz file", repr(d["K"]))
@@ -429,9 +457,18 @@ def _resolve_design(raw, nc, base_dir):
 
 
 def _weight_type(v, key):
+    """Type check of a weight whose size is known only later: numbers, at most 2-D."""
     if v is None or isinstance(v, (bool, str, dict)):
         raise ConfigError(key, "a number, a diagonal list or a matrix",
                           f"{_type_name(v)} {v!r}")
+    try:
+        M = np.asarray(v, dtype=float)
+    except (TypeError, ValueError):
+        raise ConfigError(key, "a number, a list or a matrix of numbers", repr(v)) from None
+    if M.ndim > 2:
+        raise ConfigError(key, "a number, a diagonal list or a matrix",
+                          f"an array of shape {M.shape}")
+    return M
 
 
 def _resolve_verify(raw, plant, nc):
@@ -466,6 +503,9 @@ def _resolve_simulate(raw, plant):
     d["t_end"], d["dt"] = t_end, dt
     ports = plant["boundary"]["right"]
     init_keys = ["tip_force", "tip_torque"]
+    if not isinstance(d["extra_initial"], list):
+        raise ConfigError("simulate.extra_initial", "a list of initial conditions",
+                          repr(d["extra_initial"]))
     for where, items in (("simulate.initial", [d["initial"]]),
                          *((f"simulate.extra_initial[{i}]", [it])
                            for i, it in enumerate(d["extra_initial"] or []))):
@@ -475,10 +515,11 @@ def _resolve_simulate(raw, plant):
             _check_keys(it, init_keys, where)
             for k, v in it.items():
                 _number(v, f"{where}.{k}")
-    if not isinstance(d["extra_initial"], list):
-        raise ConfigError("simulate.extra_initial", "a list of initial conditions",
-                          repr(d["extra_initial"]))
     refs = d["reference"]
+    if "reference" not in raw:
+        # the packaged default steps port 'force'; a plant whose ports have other names
+        # (model 'general') gets the same step on its first actuated port
+        refs = d["reference"] = [{**r, "port": ports[0]} for r in refs]
     if not isinstance(refs, list):
         raise ConfigError("simulate.reference", "a list of {time:, port:, value:}", repr(refs))
     for i, r in enumerate(refs):

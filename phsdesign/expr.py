@@ -18,6 +18,7 @@ FUNCTIONS = {
     for name in ("sin", "cos", "tan", "exp", "log", "log10", "sqrt", "abs", "tanh", "sinh",
                  "cosh", "arctan", "arcsin", "arccos", "minimum", "maximum")
 }
+BINARY_FUNCTIONS = ("minimum", "maximum")  # all others take one argument
 CONSTANTS = {"pi": np.pi, "e": np.e}
 _BINOPS = {ast.Add: operator.add, ast.Sub: operator.sub, ast.Mult: operator.mul,
            ast.Div: operator.truediv, ast.Pow: operator.pow}
@@ -34,6 +35,10 @@ def _check(node):
     if isinstance(node, ast.Constant):
         if isinstance(node.value, bool) or not isinstance(node.value, (int, float)):
             raise ExpressionError(f"constant {node.value!r} is not a number")
+        try:
+            float(node.value)
+        except OverflowError:
+            raise ExpressionError("constant too large for a float") from None
         return
     if isinstance(node, ast.Name):
         if node.id != "z" and node.id not in CONSTANTS:
@@ -57,6 +62,12 @@ def _check(node):
                                   f"{', '.join(sorted(FUNCTIONS))})")
         if node.keywords:
             raise ExpressionError("keyword arguments not allowed")
+        # exact arity: a numpy ufunc takes an extra positional argument as its output
+        # array, so sin(z, z) would overwrite the caller's z
+        nargs = 2 if node.func.id in BINARY_FUNCTIONS else 1
+        if len(node.args) != nargs:
+            raise ExpressionError(f"function {node.func.id!r} takes {nargs} argument"
+                                  f"{'s' if nargs > 1 else ''}, found {len(node.args)}")
         for a in node.args:
             _check(a)
         return
@@ -67,9 +78,11 @@ def _eval(node, z):
     if isinstance(node, ast.Expression):
         return _eval(node.body, z)
     if isinstance(node, ast.Constant):
-        return float(node.value)
+        # numpy scalars, not Python floats: 10**400 and 1/0 give inf (reported by the
+        # caller's finiteness check) instead of raising OverflowError/ZeroDivisionError
+        return np.float64(node.value)
     if isinstance(node, ast.Name):
-        return z if node.id == "z" else CONSTANTS[node.id]
+        return z if node.id == "z" else np.float64(CONSTANTS[node.id])
     if isinstance(node, ast.BinOp):
         return _BINOPS[type(node.op)](_eval(node.left, z), _eval(node.right, z))
     if isinstance(node, ast.UnaryOp):

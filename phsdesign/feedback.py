@@ -25,12 +25,23 @@ def lqr_gain(A, B, Q, R, N=None) -> np.ndarray:
     return np.asarray(K, dtype=float)
 
 
-def check_hurwitz(M: np.ndarray, what: str, assumption: str) -> float:
-    """Spectral abscissa of ``M``; raise AssumptionError when it is >= 0."""
+#: A matrix counts as Hurwitz only when its spectral abscissa is below
+#: -HURWITZ_NOISE_FACTOR * eps * ||M||_F. The computed eigenvalues of a lossless A (exactly
+#: on iR) have real parts of either sign at up to about 0.1 eps ||A||_F (measured on the
+#: beam and the string): with a bare "< 0" a K = 0 could pass Assump:A_BK by round-off.
+HURWITZ_NOISE_FACTOR = 100.0
+
+
+def check_hurwitz(M: np.ndarray, what: str, assumption: str,
+                  noise_factor: float = HURWITZ_NOISE_FACTOR) -> float:
+    """Spectral abscissa of ``M``; raise AssumptionError unless it is clearly negative
+    (below -noise_factor * eps * ||M||_F, the round-off level of the eigenvalues)."""
     a = spectral_abscissa(M)
-    if not a < 0:
+    floor = noise_factor * np.finfo(float).eps * float(np.linalg.norm(M))
+    if not a < -floor:
         raise AssumptionError(f"Assumption {assumption} fails: {what} is not Hurwitz "
-                              f"(spectral abscissa {a:.3e} >= 0)")
+                              f"(spectral abscissa {a:.3e}, not below -{floor:.1e}, its "
+                              f"round-off level)")
     return a
 
 

@@ -79,10 +79,13 @@ def check_rc(A_K, C_K, alpha: float) -> RcCheck:
 def admissible(A_K, C_K, alpha: float) -> bool:
     """alpha is admissible: Assump:Rc holds AND the anti-stable solution is Q_c > 0.
 
-    Measured on the beam (n_c = 320, alpha = 0.05): after a pair of eigenvalues of H_M
-    has met on the imaginary axis and left it again, Assump:Rc holds once more but the
-    anti-stable solution of (AREFinal) is indefinite (all three methods agree). The
-    eigenvalue test alone is therefore not enough to bracket alpha.
+    Measured on the beam (n_c = 320, alpha = 0.05; n_c = 160, alpha in (0.226, 0.2395)):
+    Assump:Rc holds (H_M has no imaginary eigenvalue for any alpha below 0.0749,
+    resp. 0.2395; tests/test_riccati.py checks this in the frequency domain) but the
+    anti-stable solution of (AREFinal) is indefinite (all three methods agree). That
+    solution is the maximal one (for X = -Q_c, (AREFinal) is a standard Riccati equation
+    whose solutions all lie above its anti-stabilizing one), so then no solution Q_c > 0
+    exists. The eigenvalue test alone is therefore not enough to bracket alpha.
     """
     if not check_rc(A_K, C_K, alpha).admissible:
         return False
@@ -100,10 +103,12 @@ def admissible(A_K, C_K, alpha: float) -> bool:
 
 
 def admissible_alpha_bound(A_K, C_K, start: float = 1.0, rel: float = 5e-3,
-                           max_expand: int = 60) -> tuple[float, float]:
+                           max_expand: int = 60, criterion: str = "spr"
+                           ) -> tuple[float, float]:
     """Bracket [lo, hi] of the largest admissible alpha (R_c = alpha I), by bisection.
 
-    Admissible means :func:`admissible`: Assump:Rc and Q_c > 0. Small alpha is always
+    ``criterion="spr"``: admissible means :func:`admissible` (Assump:Rc and Q_c > 0);
+    ``criterion="rc"``: Assump:Rc alone (:func:`check_rc`). Small alpha is always
     admissible when A_K is Hurwitz (H_M tends to the block triangular
     [[A_K, 0], [-C_K, -A_K^T]] and Q_c grows like 1/alpha), so the search starts from
     ``start``, expands the bracket by factors of 4, then bisects in log scale until
@@ -111,13 +116,21 @@ def admissible_alpha_bound(A_K, C_K, start: float = 1.0, rel: float = 5e-3,
     the bracket's ends are certified. Returns (lo, hi) with lo admissible and hi not;
     hi = inf when no inadmissible alpha was found.
     """
+    if criterion == "spr":
+        def ok(a):
+            return admissible(A_K, C_K, a)
+    elif criterion == "rc":
+        def ok(a):
+            return check_rc(A_K, C_K, a).admissible
+    else:
+        raise ValueError(f"unknown criterion {criterion!r}")
     lo, hi = None, None
     a = float(start)
-    if admissible(A_K, C_K, a):
+    if ok(a):
         lo = a
         for _ in range(max_expand):
             a *= 4.0
-            if not admissible(A_K, C_K, a):
+            if not ok(a):
                 hi = a
                 break
             lo = a
@@ -127,7 +140,7 @@ def admissible_alpha_bound(A_K, C_K, start: float = 1.0, rel: float = 5e-3,
         hi = a
         for _ in range(max_expand):
             a /= 4.0
-            if admissible(A_K, C_K, a):
+            if ok(a):
                 lo = a
                 break
             hi = a
@@ -135,11 +148,20 @@ def admissible_alpha_bound(A_K, C_K, start: float = 1.0, rel: float = 5e-3,
             return 0.0, hi
     while hi / lo > 1.0 + rel:
         mid = np.sqrt(lo * hi)
-        if admissible(A_K, C_K, mid):
+        if ok(mid):
             lo = mid
         else:
             hi = mid
     return lo, hi
+
+
+def _bounds_text(A_K, C_K, alpha) -> str:
+    """The admissible range for an error message: Assump:Rc alone, and with Q_c > 0."""
+    lo, hi = admissible_alpha_bound(A_K, C_K, start=alpha)
+    _, hi_rc = admissible_alpha_bound(A_K, C_K, start=alpha, criterion="rc")
+    return (f"Assump:Rc holds for alpha < {hi_rc:.3g} and Q_c > 0 exists for alpha < "
+            f"{hi:.3g}: admissible alpha < {hi:.3g} (alpha = {lo:.3g} passes); use "
+            f"design.R_c: auto")
 
 
 @dataclass(frozen=True)
@@ -269,7 +291,8 @@ def _design(cfg, n_c, plant) -> Design:
     rc_info = {}
     if dcfg["R_c"] == "auto":
         lo, hi = admissible_alpha_bound(A_K, C_K)
-        alpha = dcfg["R_c_auto"]["safety"] * lo if np.isfinite(hi) else 1.0
+        # no inadmissible alpha up to 4^60: take the largest one tested, still scaled
+        alpha = dcfg["R_c_auto"]["safety"] * lo
         rc_info = {"R_c_mode": "auto", "admissible_alpha_below": hi,
                    "admissible_alpha_certified": lo,
                    "R_c_auto_safety": dcfg["R_c_auto"]["safety"]}
@@ -283,12 +306,11 @@ def _design(cfg, n_c, plant) -> Design:
         rc_info = {"R_c_mode": "fixed"}
         chk = check_rc(A_K, C_K, alpha)
         if not chk.admissible:
-            lo, hi = admissible_alpha_bound(A_K, C_K, start=alpha)
             raise AssumptionError(
                 f"Assumption Rc fails: H_M has eigenvalues on the imaginary axis for "
                 f"R_c = {alpha:g} I at n_c = {P.n} (min |Re lambda| = {chk.distance:.2e}, "
-                f"{chk.noise_ratio:.2g} times its round-off level); admissible alpha < {hi:.3g} "
-                f"(alpha = {lo:.3g} passes); use design.R_c: auto")
+                f"{chk.noise_ratio:.2g} times its round-off level); "
+                + _bounds_text(A_K, C_K, alpha))
     t["assumption_rc"] = time.perf_counter() - t0
 
     t0 = time.perf_counter()
@@ -300,13 +322,11 @@ def _design(cfg, n_c, plant) -> Design:
     except SolverError as exc:
         if "not positive definite" not in str(exc):
             raise
-        lo, hi = admissible_alpha_bound(A_K, C_K, start=alpha)
         raise AssumptionError(
             f"no positive definite Q_c for R_c = {alpha:g} I at n_c = {P.n}: H_M has no "
-            f"imaginary eigenvalues, but its anti-stable solution of (AREFinal) is "
-            f"indefinite (eigenvalues of H_M crossed the imaginary axis at a smaller "
-            f"alpha); admissible alpha < {hi:.3g} (alpha = {lo:.3g} passes); use "
-            f"design.R_c: auto") from exc
+            f"imaginary eigenvalues, but its anti-stable solution of (AREFinal), the "
+            f"maximal one, is indefinite, so no solution Q_c > 0 exists; "
+            + _bounds_text(A_K, C_K, alpha)) from exc
     cross = ric_cfg["cross_check"]
     if cross is None:
         cross = ("scipy" if ric.method != "scipy" else "schur") if P.n <= CROSS_CHECK_MAX_N \

@@ -90,7 +90,7 @@ def _schur(A_K, Rc, C_K):
     """Ordered real Schur form of H_M, keeping the anti-stable invariant subspace."""
     n = A_K.shape[0]
     H = hamiltonian(A_K, Rc, C_K)
-    T, U, sdim = sla.schur(H, output="real", sort="rhp")
+    _, U, sdim = sla.schur(H, output="real", sort="rhp")
     if sdim != n:
         raise AssumptionError(
             f"Assumption Rc fails: H_M has {sdim} eigenvalues in the open right half-plane, "
@@ -128,14 +128,20 @@ def _lanzon(A_K, Rc, C_K, rtol=1e-13, maxiter=100):
     Z_k and set X_{k+1} = X_k + Z_k. Then R(X_{k+1}) = Z_k B1 B1^T Z_k >= 0, the
     sequence increases monotonically to the stabilizing solution P, and Q_c = P^-1.
     Stops when the relative residual reaches ``rtol`` (checked before each solve: late
-    constant terms are tiny and the standard solver may refuse them).
+    constant terms are tiny and the standard solver may refuse them). Gives up when the
+    residual has not halved over ``stall`` steps: when (AREFinal) has no solution
+    Q_c > 0, P does not exist as a positive semidefinite limit and X_k grows without
+    bound (measured on the beam, n_c = 160, just above the admissible alpha), so
+    running on to ``maxiter`` would only cost time.
     """
+    stall = 10
     A = A_K.T
     B1, B2 = split_indefinite(C_K)
     n = A.shape[0]
     X = np.zeros((n, n))
     RX = 2.0 * Rc
     scale0 = np.linalg.norm(RX)
+    history = []
     it = 0
     for it in range(1, maxiter + 1):
         Ak = A + C_K @ X
@@ -153,8 +159,16 @@ def _lanzon(A_K, Rc, C_K, rtol=1e-13, maxiter=100):
         RX = ZB1 @ ZB1.T
         XA = X @ A
         scale = 2 * np.linalg.norm(XA) + np.linalg.norm(X @ C_K @ X) + scale0
-        if np.linalg.norm(RX) <= rtol * scale:
+        res = np.linalg.norm(RX) / scale
+        if res <= rtol:
             break
+        history.append(res)
+        if len(history) > stall and res > 0.5 * history[-1 - stall]:
+            raise SolverError(
+                f"Lanzon recursion stagnates at relative residual {res:.1e} after {it} "
+                f"steps (||X_k|| = {np.linalg.norm(X):.3g} still growing): the dual "
+                f"equation has no positive semidefinite stabilizing solution "
+                f"P = Q_c^-1 (no Q_c > 0), or a huge one (Q_c nearly singular)")
     else:
         raise SolverError(f"Lanzon recursion did not converge in {maxiter} steps")
     return _inverse_spd(X, "P = Q_c^-1 (Lanzon route)"), it

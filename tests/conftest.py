@@ -1,0 +1,34 @@
+"""Shared test helpers: a CLI runner fixture and a config-file writer.
+
+Usage in a test module::
+
+    from conftest import CONFIGS, ROOT, write_config
+
+    def test_x(runner, tmp_path):
+        cfg = write_config(tmp_path, "plant: {model: wave, n_c: 20}")
+        result = runner.invoke(app, ["discretize", str(cfg), "--out", str(tmp_path / "out")])
+"""
+
+from __future__ import annotations
+
+import textwrap
+from pathlib import Path
+
+import pytest
+from typer.testing import CliRunner
+
+ROOT = Path(__file__).resolve().parents[1]
+CONFIGS = sorted((ROOT / "configs").glob("*.yaml"))
+
+
+@pytest.fixture
+def runner() -> CliRunner:
+    """typer's CliRunner; ``result.stdout`` and ``result.stderr`` are kept apart."""
+    return CliRunner()
+
+
+def write_config(tmp_path: Path, text: str, name: str = "config.yaml") -> Path:
+    """Write ``text`` (dedented) to ``tmp_path / name`` and return the path."""
+    path = Path(tmp_path) / name
+    path.write_text(textwrap.dedent(text))
+    return path
