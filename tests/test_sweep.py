@@ -1,0 +1,145 @@
+"""Sweeps (issue 6): rows, failure recording, resume, and executor agreement.
+
+References: the admissible-alpha bound computed independently by
+:func:`phsdesign.pipeline.admissible_alpha_bound` decides which grid points must fail;
+the same points designed one by one with :func:`phsdesign.design` give the metrics the
+sweep must report.
+"""
+
+import csv
+import json
+
+import numpy as np
+import pytest
+from typer.testing import CliRunner
+
+import phsdesign
+from phsdesign import sweep as sweep_mod
+from phsdesign.cli import app
+from phsdesign.pipeline import admissible_alpha_bound, state_feedback
+
+from conftest import ROOT
+
+CONFIGS = ROOT / "configs"
+BEAM = CONFIGS / "beam.yaml"
+NC = 16
+
+
+def _alpha_bound(R):
+    cfg = phsdesign.load_config(BEAM, [f"plant.n_c={NC}", f"design.lqr.R={R}"])
+    P = phsdesign.build_plant(cfg)
+    K = state_feedback(cfg, P)
+    A_K = P.A - P.B @ K
+    C_K = -(K.T @ P.C + P.C.T @ K)
+    return admissible_alpha_bound(A_K, C_K)
+
+
+@pytest.fixture(scope="module")
+def bounds():
+    return {R: _alpha_bound(R) for R in (1, 10)}
+
+
+def _read_csv(path):
+    with open(path, newline="") as f:
+        return list(csv.DictReader(f))
+
+
+def test_2x2_sweep_rows_failures_and_resume(tmp_path, bounds):
+    # alpha = 1 is admissible for both R; alpha = 80 lies above the bound for R = 1 and
+    # below it for R = 10 (checked here, not assumed)
+    assert bounds[1][0] > 1 and bounds[10][0] > 1
+    assert bounds[1][1] < 80 < bounds[10][0]
+    runner = CliRunner()
+    out = tmp_path / "sw"
+    # the base size is set through a small derived config
+    cfg_text = BEAM.read_text().replace("n_c: 80", f"n_c: {NC}")
+    base = tmp_path / "beam_small.yaml"
+    base.write_text(cfg_text)
+    args = ["sweep", str(base), "--grid", "design.R_c=1,80", "--grid", "design.lqr.R=1,10",
+            "--out", str(out), "--jobs", "2"]
+    r = runner.invoke(app, args)
+    assert r.exit_code == 0, r.output
+    rows = _read_csv(out / "sweep.csv")
+    assert len(rows) == 4
+    assert [(float(x["design.R_c"]), float(x["design.lqr.R"])) for x in rows] == [
+        (1, 1), (1, 10), (80, 1), (80, 10)]
+    status = {(float(x["design.R_c"]), float(x["design.lqr.R"])): x for x in rows}
+    bad = status[(80, 1)]
+    assert bad["status"] == "failed"
+    assert "admissible alpha <" in bad["reason"]
+    for key in [(1, 1), (1, 10), (80, 10)]:
+        assert status[key]["status"] == "ok", status[key]["reason"]
+    # the sweep's metrics equal a direct design of the same point
+    d = phsdesign.design(phsdesign.load_config(base, ["design.R_c=80", "design.lqr.R=10"]))
+    got = status[(80, 10)]
+    assert float(got["abscissa_A_LC"]) == pytest.approx(
+        d.diagnostics["spectral_abscissa"]["A_LC"], rel=1e-5)
+    assert float(got["min_eig_Qc"]) == pytest.approx(d.riccati.min_eig, rel=1e-5)
+    js = json.loads((out / "sweep.json").read_text())
+    assert js["counts"]["ok"] == 3 and js["counts"]["failed"] == 1
+    assert (out / "sweep_observer_decay_rate.png").stat().st_size > 1000
+
+    # a second run skips every point and reproduces the same table
+    r2 = runner.invoke(app, args)
+    assert r2.exit_code == 0, r2.output
+    js2 = json.loads((out / "sweep.json").read_text())
+    assert js2["counts"]["skipped"] == 4
+    rows2 = _read_csv(out / "sweep.csv")
+    strip = [{k: v for k, v in x.items() if k != "wall_time_s"} for x in rows]
+    strip2 = [{k: v for k, v in x.items() if k != "wall_time_s"} for x in rows2]
+    assert strip == strip2
+    # --force redoes them
+    r3 = runner.invoke(app, args + ["--force"])
+    assert r3.exit_code == 0
+    assert json.loads((out / "sweep.json").read_text())["counts"]["skipped"] == 0
+
+
+def test_interrupted_sweep_resumes(tmp_path):
+    """Points already on disk are not recomputed; the missing ones are."""
+    base = tmp_path / "b.yaml"
+    base.write_text(BEAM.read_text().replace("n_c: 80", f"n_c: {NC}"))
+    spec = sweep_mod.SweepSpec(config=base, grid={"design.R_c": [1.0, 2.0, 4.0]})
+    out = tmp_path / "o"
+    first = sweep_mod.SweepSpec(config=base, grid={"design.R_c": [1.0, 2.0]})
+    sweep_mod.run_sweep(first, out, jobs=1, progress=False)
+    res = sweep_mod.run_sweep(spec, out, jobs=1, progress=False)
+    assert [r["skipped"] for r in res.rows] == [True, True, False]
+    assert all(r["status"] == "ok" for r in res.rows)
+
+
+def test_bad_point_does_not_lose_others(tmp_path):
+    base = tmp_path / "b.yaml"
+    base.write_text(BEAM.read_text().replace("n_c: 80", f"n_c: {NC}"))
+    # n_c = 10 is not a multiple of 4: that point is invalid, the other is designed
+    spec = sweep_mod.SweepSpec(config=base, grid={"plant.n_c": [10, 16]})
+    res = sweep_mod.run_sweep(spec, tmp_path / "o", jobs=1, progress=False)
+    assert res.rows[0]["status"] == "invalid" and "plant.n_c" in res.rows[0]["reason"]
+    assert res.rows[1]["status"] == "ok"
+
+
+def test_unknown_grid_key_is_bad_input(tmp_path):
+    r = CliRunner().invoke(app, ["sweep", str(BEAM), "--grid", "design.R_cc=1,2",
+                                 "--out", str(tmp_path / "o")])
+    assert r.exit_code == 2
+    assert "design.R_cc" in r.output and "Traceback" not in r.output
+
+
+def test_sweep_file_loads():
+    spec = sweep_mod.load_sweep_file(CONFIGS / "sweeps" / "beam_rc.yaml")
+    assert spec.config == (CONFIGS / "beam.yaml").resolve()
+    assert len(spec.points()) == np.prod([len(v) for v in spec.grid.values()])
+
+
+def test_dask_executor_matches_process(tmp_path):
+    import dask.distributed  # noqa: F401  (in the test extra: a missing one must fail)
+    base = tmp_path / "b.yaml"
+    base.write_text(BEAM.read_text().replace("n_c: 80", f"n_c: {NC}"))
+    spec = sweep_mod.SweepSpec(config=base, grid={"design.R_c": [1.0, 80.0],
+                                                  "design.lqr.R": [10.0]})
+    a = sweep_mod.run_sweep(spec, tmp_path / "p", jobs=2, progress=False)
+    b = sweep_mod.run_sweep(spec, tmp_path / "d", jobs=2, executor="dask", progress=False)
+    keys = ["status", "alpha", "min_eig_Qc", "abscissa_A_LC", "riccati_residual"]
+    for ra, rb in zip(a.rows, b.rows):
+        assert ra["params"] == rb["params"]
+        for k in keys:
+            assert ra.get(k) == rb.get(k), k
