@@ -27,9 +27,16 @@ EXE = Path(sys.executable).parent / "phsdesign"
 _tmp = tempfile.mkdtemp(prefix="phsbench-")
 
 cfg80 = phsdesign.load_config(CFG)
-_auto320 = design(phsdesign.load_config(CFG, ["plant.n_c=320", "design.R_c=auto",
-                                              "design.riccati.cross_check=false"]))
-cfg320 = phsdesign.load_config(CFG, ["plant.n_c=320", f"design.R_c={_auto320.alpha}"])
+_cfg = {}
+
+
+def _setup320():
+    """An admissible alpha at n_c = 320, found once by R_c: auto (not timed)."""
+    if "320" not in _cfg:
+        auto = design(phsdesign.load_config(CFG, ["plant.n_c=320", "design.R_c=auto",
+                                                  "design.riccati.cross_check=false"]))
+        _cfg["320"] = phsdesign.load_config(CFG, ["plant.n_c=320",
+                                                  f"design.R_c={auto.alpha}"])
 
 
 def _process():
@@ -52,5 +59,6 @@ BENCHMARKS = [
     dict(name="bare solver calls n_c=80", func=_bare, repeat=7, target_s=None),
     dict(name="design compute n_c=80", func=lambda: design(cfg80), repeat=7, target_s=0.2,
          baseline="bare solver calls n_c=80"),
-    dict(name="design compute n_c=320", func=lambda: design(cfg320), repeat=3, target_s=5.0),
+    dict(name="design compute n_c=320", func=lambda: design(_cfg["320"]), setup=_setup320,
+         repeat=3, target_s=5.0),
 ]

@@ -10,3 +10,14 @@ design:
   lqr: {Q: 0.8, R: 10.0}            # scalars mean multiples of identity; N (cross term) optional
   R_c: 10.0                         # alpha in R_c = alpha*I
 verify: {n_c: 200}
+simulate:                           # the paper's Section 4.3 scenario
+  t_end: 0.4
+  dt: 1.0e-5
+  initial: {tip_force: 10.0}        # static equilibrium under a 10 N tip force; observer at 0
+  reference: [{time: 0.2, port: force, value: 100.0}]
+  plant_n_c: 200
+  extra_initial:                    # further initial conditions (figures ErrorNorm, EstimatedEnergies)
+    - {tip_force: 5.0}
+    - {tip_force: -10.0}
+    - {tip_force: 20.0}
+  deformation: {t_end: 0.2, step_time: 0.1}

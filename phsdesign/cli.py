@@ -151,6 +151,255 @@ def design(
 # -- further commands are added below this line -------------------------------------
 
 
+def _verify_lines(r):
+    """Summary lines of one verification (SPR design and, if asked, the baseline)."""
+    s = r.spr
+    out = [f"n = {r.n_c} (design n_c = {r.design_n_c}, {r.refinement}): {r.verdict}"]
+    if r.refinement == "coarser":
+        out.append(f"  note: n = {r.n_c} is coarser than the design model: a consistency "
+                   "check of the certificate, not a refinement")
+    sp = s.spectrum
+    where = "" if sp.method == "dense" else (f" in band Im <= {sp.band[1]:.3g} rad/s "
+                                             f"(depth {sp.band_depth:.2g}, {sp.n_shifts} shifts)")
+    c = s.certificate
+    out.append(f"  SPR-PH: max Re lambda = {s.max_real:+.4e}{where}, noise floor "
+               f"{s.noise_floor:.1e}")
+    out.append(f"  certificate ({'holds' if c['holds'] else 'FAILS'}): residual "
+               f"{c['relative_residual']:.1e}, lambda_max {c['lambda_max_sym']:.1e} <= "
+               f"{c['lambda_max_tolerance']:.1e}, proves max Re <= {c['abscissa_bound']:.1e}; "
+               f"power balance error {s.power_balance['max_relative_error']:.1e}")
+    if r.baseline is not None:
+        b = r.baseline
+        out.append(f"  LQG baseline: max Re lambda = {b.max_real:+.4e}, noise floor "
+                   f"{b.noise_floor:.1e}: {b.verdict}")
+    return out
+
+
+@app.command("verify")
+@handle_errors
+def verify_cmd(
+    design: Optional[Path] = typer.Argument(None, help="Design folder or design.npz "
+                                            "(default: the latest design)."),
+    nc: Optional[List[int]] = typer.Option(None, "--nc", help="Refined state dimension N, "
+                                           "a multiple of the variable count; repeatable "
+                                           "(default: verify.n_c of the design's config)."),
+    baseline: Optional[str] = typer.Option(None, "--baseline", help="Also verify the "
+                                           "standard observer design 'lqg' (same K, L "
+                                           "from the dual LQR)."),
+    sweep_: Optional[str] = typer.Option(None, "--sweep", help="Verify the sizes "
+                                         "start:stop:step (stop included) and plot the "
+                                         "spectral abscissa against n."),
+    out: Optional[Path] = typer.Option(None, "--out", help="Output folder "
+                                       "(default: the design's folder)."),
+    method: str = typer.Option("auto", "--method", help="auto (dense up to 3000 "
+                               "closed-loop states), dense or sparse."),
+    band: Optional[float] = typer.Option(None, "--band", help="Sparse mode: upper end of "
+                                         "the frequency band in rad/s (default: twice "
+                                         "the design model's largest frequency)."),
+    no_plot: bool = typer.Option(False, "--no-plot", help="Skip the PNG figures."),
+):
+    """Verify a design on refined plants: eigenvalues, certificate, verdict.
+
+    Exit status 0 when the SPR design is stable at every size, 1 when not.
+    """
+    from . import verify as V
+
+    t0 = time.perf_counter()
+    dm = V.design_model(design)
+    typer.echo(f"design: {dm.path}" + (" (the latest design)" if design is None else ""))
+    sizes = list(nc) if nc else None
+    if sizes is None and sweep_ is None:
+        v = dm.config["verify"]["n_c"]
+        sizes = list(v) if isinstance(v, list) else [v]
+    for n in sizes or []:
+        V.check_size(dm.config, n, key="--nc")
+    swept = V.parse_sweep(sweep_) if sweep_ is not None else []
+    for n in swept:
+        V.check_size(dm.config, n, key="--sweep")
+    bnd = None if band is None else (0.0, band)
+    status = 0
+    for n in sizes or []:
+        r = V.verify(dm, n, baseline=baseline, method=method, band=bnd)
+        files = V.write_result(r, out, plot=not no_plot)
+        for line in _verify_lines(r):
+            typer.echo(line)
+        stem = Path(files["npz"]).with_suffix("")
+        typer.echo(f"  wrote {stem}.{{{','.join(sorted(files))}}}")
+        status = max(status, r.exit_status)
+    if swept:
+        rs = V.sweep(dm, swept, baseline=baseline)
+        files = V.write_sweep(rs, out, plot=not no_plot)
+        bad = [r.n_c for r in rs if not r.stable]
+        typer.echo(f"sweep n = {swept[0]}..{swept[-1]} ({len(rs)} sizes): SPR-PH "
+                   + ("stable at every size" if not bad else f"NOT stable at n = {bad}")
+                   + f", max Re lambda from {min(r.spr.max_real for r in rs):.3e} to "
+                   f"{max(r.spr.max_real for r in rs):.3e}")
+        if baseline is not None:
+            ub = [r.n_c for r in rs if r.baseline.verdict == V.VERDICT_UNSTABLE]
+            typer.echo(f"  LQG baseline unstable at {len(ub)} of {len(rs)} sizes"
+                       + (f" (first n = {ub[0]})" if ub else ""))
+        stem = Path(files["npz"]).with_suffix("")
+        typer.echo(f"  wrote {stem}.{{{','.join(sorted(files))}}}")
+        status = max(status, max(r.exit_status for r in rs))
+    typer.echo(f"done in {time.perf_counter() - t0:.2f} s")
+    raise typer.Exit(status)
+
+
+class _ProgressBar:
+    """A one-line progress bar on stderr, drawn only when stderr is a terminal."""
+
+    def __init__(self, label: str, width: int = 30):
+        self.label, self.width = label, width
+        self.enabled = sys.stderr.isatty()
+        self.last = -1
+
+    def __call__(self, fraction: float):
+        if not self.enabled:
+            return
+        pct = int(100 * min(max(fraction, 0.0), 1.0))
+        if pct == self.last:
+            return
+        self.last = pct
+        fill = pct * self.width // 100
+        sys.stderr.write(f"\r{self.label} [{'#' * fill}{'.' * (self.width - fill)}] {pct:3d}%")
+        sys.stderr.flush()
+
+    def close(self):
+        if self.enabled and self.last >= 0:
+            sys.stderr.write("\r" + " " * (len(self.label) + self.width + 8) + "\r")
+            sys.stderr.flush()
+
+
+@app.command()
+@handle_errors
+def simulate(
+    design: Path | None = typer.Argument(None, help="Design folder or design.npz "
+                                         "(default: the latest design)."),
+    nc: int | None = typer.Option(None, "--nc", help="States of the refined plant P_o "
+                                  "(default: simulate.plant_n_c, 200)."),
+    t_end: float | None = typer.Option(None, "--t-end", help="Horizon in s "
+                                       "(default: simulate.t_end, 0.4)."),
+    dt: float | None = typer.Option(None, "--dt", help="Sampling step in s; reference "
+                                    "times must be multiples of it (default: "
+                                    "simulate.dt, 1e-5)."),
+    compare: Path | None = typer.Option(None, "--compare", help="A second design, "
+                                        "simulated on the same scenario and drawn in "
+                                        "the same figures (figure DifferentDesign)."),
+    deformation: bool = typer.Option(False, "--deformation", help="The paper's second "
+                                     "scenario (simulate.deformation: t in 0..0.2 s, step "
+                                     "at 0.1 s): writes simulation_nc<N>_deformation.* "
+                                     "and deformation.png."),
+    out: Path | None = typer.Option(None, "--out", help="Output folder (default: the "
+                                    "design's folder)."),
+    no_plot: bool = typer.Option(False, "--no-plot", help="Skip the PNG figures."),
+    set_: list[str] | None = typer.Option(None, "--set", help="Override a simulate key: "
+                                          "--set simulate.extra_initial='[{tip_force: "
+                                          "5}]' (repeatable)."),
+):
+    """Simulate the controller on the refined plant and on its design model (Section 4.3)."""
+    from . import io
+    from . import simulate as sim_mod
+    from .config import parse_override, resolve, set_dotted
+
+    t0 = time.perf_counter()
+    folder, cfg, arrays = io.load_design_files(design)
+    if design is None:
+        typer.echo(f"design: {folder} (latest)")
+    if set_:
+        for ov in set_:
+            keys, val = parse_override(ov)
+            if keys[0] != "simulate":
+                raise ConfigError(f"--set {ov}", "a simulate.* key (the design is fixed)",
+                                  ".".join(keys))
+            set_dotted(cfg, keys, val)
+        cfg = resolve(cfg)
+    ctrl = sim_mod.ObserverController.from_files(cfg, arrays, str(folder / "design.npz"))
+    scen = sim_mod.scenario(cfg, t_end=t_end, dt=dt, plant_n_c=nc, deformation=deformation)
+    ctrls = [ctrl]
+    if compare is not None:
+        f2, cfg2, arr2 = io.load_design_files(compare)
+        ctrls.append(sim_mod.ObserverController.from_files(cfg2, arr2,
+                                                           str(f2 / "design.npz")))
+    plant = sim_mod.refined_plant(ctrl, scen.plant_n_c)
+    sims = []
+    for i, c in enumerate(ctrls):
+        bar = _ProgressBar(f"simulate {c.name}")
+        try:
+            sims.append(sim_mod.simulate(c, scen, plant=sim_mod.compatible_plant(plant, c),
+                                         progress=bar))
+        finally:
+            bar.close()
+    outdir = Path(out) if out else folder
+    extra = {"design_dir": str(folder)}
+    if compare is not None:
+        extra["compare_dir"] = str(f2)
+    files = sim_mod.write_simulation(sims, outdir, cfg, plot=not no_plot, extra=extra)
+    for s in sims:
+        sm = s.summary()
+        p, m = sm["plant"], sm["design_model"]
+        st = p["settling_time_2pct"]
+        typer.echo(f"{s.name}: P_o n = {p['plant_n_c']}, P n = {m['plant_n_c']}, "
+                   f"{scen.n_steps + 1} samples, dt = {scen.dt:g} s")
+        typer.echo(f"  tip w(b, t_end) = {p['final_tip_displacement']:.6g} m (steady state "
+                   f"{p['steady_state_tip_displacement']:.6g} m), 2% settling "
+                   + (f"{st:.4g} s after t = {sm['step_time']:g} s" if st is not None
+                      else "not reached"))
+        typer.echo(f"  peak observer error {p['peak_observer_error']:.3e} m, max |e(b,t)| "
+                   f"{sm['max_approximation_error']:.3e} m, energy at t_end "
+                   f"{p['energy_end']:.4g} J (observer {p['energy_hat_end']:.4g} J)")
+    tsim = sum(v for k, v in sims[0].timings.items())
+    typer.echo(f"wrote {outdir}/ ({', '.join(Path(p).name for p in files.values())}) in "
+               f"{time.perf_counter() - t0:.2f} s (simulation {tsim:.2f} s)")
+
+
+@app.command()
+@handle_errors
+def sweep(
+    config: Path = typer.Argument(..., help="A config YAML (with --grid) or a sweep file "
+                                  "(configs/sweeps/*.yaml: config, grid, verify_nc)."),
+    grid: Optional[List[str]] = typer.Option(None, "--grid", help="KEY=V1,V2,... with a "
+                                             "dotted config key (repeatable)."),
+    verify_nc: Optional[int] = typer.Option(None, "--verify-nc", help="Verify every point "
+                                            "on a refined plant of this size."),
+    jobs: Optional[int] = typer.Option(None, "--jobs", "-j", help="Parallel workers "
+                                       "[default: number of cores]."),
+    out: Optional[Path] = typer.Option(None, "--out", help="Output folder "
+                                       "[default: results/sweeps/<name>]."),
+    force: bool = typer.Option(False, "--force", help="Redo points whose result exists."),
+    executor: str = typer.Option("process", "--executor", help="process or dask."),
+    scheduler: Optional[str] = typer.Option(None, "--scheduler", help="Dask scheduler "
+                                            "address (tcp://host:8786); default: a local "
+                                            "cluster."),
+):
+    """Sweep config keys over a grid: design (+ verify) every point, in parallel."""
+    from . import sweep as sweep_mod
+
+    if sweep_mod.is_sweep_file(config):
+        spec = sweep_mod.load_sweep_file(config)
+        if grid:
+            spec = sweep_mod.SweepSpec(config=spec.config,
+                                       grid={**spec.grid, **sweep_mod.parse_grid(grid)},
+                                       verify_nc=spec.verify_nc, name=spec.name)
+        if verify_nc is not None:
+            spec = sweep_mod.SweepSpec(config=spec.config, grid=spec.grid,
+                                       verify_nc=verify_nc, name=spec.name)
+        name = spec.name or Path(config).stem
+    else:
+        if not grid:
+            raise ConfigError("--grid", "at least one KEY=V1,V2,... (or a sweep file)",
+                              "none")
+        spec = sweep_mod.SweepSpec(config=Path(config), grid=sweep_mod.parse_grid(grid),
+                                   verify_nc=verify_nc)
+        name = Path(config).stem
+    outdir = Path(out) if out else Path("results") / "sweeps" / name
+    res = sweep_mod.run_sweep(spec, outdir, jobs=jobs, force=force, executor=executor,
+                              scheduler=scheduler)
+    c = res.counts
+    typer.echo(f"{len(res.rows)} points ({', '.join(f'{k} {v}' for k, v in c.items())}) "
+               f"in {res.wall_time_s:.1f} s")
+    typer.echo(f"wrote {outdir}/sweep.csv, sweep.json and plots")
+
+
 def main():
     """Entry point of the ``phsdesign`` script."""
     try:

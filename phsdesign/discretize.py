@@ -108,12 +108,92 @@ def grid_step(domain, N: int) -> float:
     return 2.0 * (b - a) / (2 * N + 1)
 
 
-def diff_matrices(N: int, h: float) -> tuple[np.ndarray, np.ndarray]:
-    """The paper's D (1/h^2, lower bidiagonal 1, -1) and F (1/(2h), lower bidiagonal 1, 1)."""
-    E = np.eye(N, k=-1)
-    D = (np.eye(N) - E) / h**2
-    F = (np.eye(N) + E) / (2.0 * h)
-    return D, F
+def assemble(pde: PortHamiltonianPDE, N: int, sparse: bool = False):
+    """J, R, diag(Q), B and the grid points of the staggered-grid scheme.
+
+    The one implementation of the scheme's rules: P1 pairs give +-D blocks, P0
+    couplings I/h (same grid), F or F^T (across grids), G0 gives R blocks I/h, Q =
+    h L(zeta_j), and B comes from the last grid point. With ``sparse`` J and R are CSR
+    matrices (the plant is banded: refined plants of 1e4..1e5 states do not fit dense).
+    """
+    import scipy.sparse as sps
+
+    if int(N) != N or N < 1:
+        raise ConfigError("plant.n_c", "a positive multiple of the number of variables",
+                          f"{N} elements")
+    N = int(N)
+    n = pde.n
+    a, _ = pde.domain
+    h = grid_step(pde.domain, N)
+    j = np.arange(1, N + 1)
+    half, full = a + (j - 0.5) * h, a + j * h
+    pts = [half if k == "strain" else full for k in pde.kinds]
+    Id = sps.identity(N, format="csr")
+    E = sps.eye(N, k=-1, format="csr")
+    D = (Id - E) / h**2  # the paper's D (1/h^2, lower bidiagonal 1, -1)
+    F = (Id + E) / (2.0 * h)  # the paper's F (1/(2h), lower bidiagonal 1, 1)
+    strain = [k == "strain" for k in pde.kinds]
+    Jb = [[None] * n for _ in range(n)]
+    Rb = [[None] * n for _ in range(n)]
+
+    def add(blocks, r, c, X):
+        blocks[r][c] = X if blocks[r][c] is None else blocks[r][c] + X
+
+    for q, p in pde.pairs:
+        s = pde.P1[q, p]
+        add(Jb, q, p, s * D)
+        add(Jb, p, q, -s * D.T)
+    for r in range(n):
+        for c in range(n):
+            v = pde.P0[r, c]
+            if v == 0 or r == c:
+                continue
+            if strain[r] == strain[c]:
+                add(Jb, r, c, v * Id / h)
+            elif strain[r]:
+                add(Jb, r, c, v * F)
+            else:
+                add(Jb, r, c, v * F.T)
+    for r in range(n):
+        for c in range(n):
+            g = pde.G0[r, c]
+            if g == 0:
+                continue
+            if strain[r] != strain[c]:
+                raise ConfigError("plant.G0", "dissipation coupling variables on the same "
+                                  "grid (strain-strain or momentum-momentum)",
+                                  f"G0[{r},{c}] = {g} couples a strain and a momentum")
+            add(Rb, r, c, g * Id / h)
+    Z = sps.csr_matrix((N, N))
+    J = sps.bmat([[b if b is not None else Z for b in row] for row in Jb], format="csr")
+    R = sps.bmat([[b if b is not None else Z for b in row] for row in Rb], format="csr")
+
+    q = np.concatenate([h * pde.L_at(i, pts[i]) for i in range(n)])
+    if not np.all(np.isfinite(q)) or q.min() <= 0:
+        raise ConfigError("plant.parameters", "L(zeta) > 0 at every grid point",
+                          f"min {q.min():.4g}")
+
+    nc = n * N
+    cols = []
+    for _, qi in pde.ports.items():
+        col = np.zeros(nc)
+        for qq, p in pde.pairs:
+            if qq == qi:
+                col[p * N + N - 1] += pde.P1[qi, p] / h
+        for r in range(n):
+            v = pde.P0[r, qi]
+            if v == 0 or r == qi:
+                continue
+            if strain[r]:
+                # a strain row coupled to a strain effort at b: not on the grid of x_r
+                raise ConfigError("plant.P0", "no strain-strain coupling to an actuated port",
+                                  f"P0[{r},{qi}] = {v}")
+            col[r * N + N - 1] += v / 2.0
+        cols.append(col)
+    B = np.column_stack(cols) if cols else np.zeros((nc, 0))
+    if not sparse:
+        J, R = J.toarray(), R.toarray()
+    return J, R, q, B, pts
 
 
 def discretize(pde: PortHamiltonianPDE, N: int) -> PHSystem:
@@ -124,81 +204,13 @@ def discretize(pde: PortHamiltonianPDE, N: int) -> PHSystem:
     un-actuated strain efforts vanish (free end).
 
     For the Timoshenko beam this reproduces the J, Q and B of the paper's Section 4.1
-    (with the zero columns of the clamped end removed from B).
+    (with the zero columns of the clamped end removed from B). See :func:`assemble`.
     """
-    if int(N) != N or N < 1:
-        raise ConfigError("plant.n_c", "a positive multiple of the number of variables",
-                          f"{N} elements")
-    N = int(N)
-    n = pde.n
-    a, b = pde.domain
-    h = grid_step(pde.domain, N)
-    j = np.arange(1, N + 1)
-    half, full = a + (j - 0.5) * h, a + j * h
-    pts = [half if k == "strain" else full for k in pde.kinds]
-    D, F = diff_matrices(N, h)
-    I = np.eye(N)
-    nc = n * N
-    J = np.zeros((nc, nc))
-    R = np.zeros((nc, nc))
-    sl = [slice(i * N, (i + 1) * N) for i in range(n)]
-    strain = [k == "strain" for k in pde.kinds]
-
-    for q, p in pde.pairs:
-        s = pde.P1[q, p]
-        J[sl[q], sl[p]] += s * D
-        J[sl[p], sl[q]] += -s * D.T
-    for r in range(n):
-        for c in range(n):
-            v = pde.P0[r, c]
-            if v == 0 or r == c:
-                continue
-            if strain[r] == strain[c]:
-                J[sl[r], sl[c]] += v * I / h
-            elif strain[r]:
-                J[sl[r], sl[c]] += v * F
-            else:
-                J[sl[r], sl[c]] += v * F.T
-    for r in range(n):
-        for c in range(n):
-            g = pde.G0[r, c]
-            if g == 0:
-                continue
-            if strain[r] != strain[c]:
-                raise ConfigError("plant.G0", "dissipation coupling variables on the same "
-                                  "grid (strain-strain or momentum-momentum)",
-                                  f"G0[{r},{c}] = {g} couples a strain and a momentum")
-            R[sl[r], sl[c]] += g * I / h
-
-    Qd = np.concatenate([h * pde.L_at(i, pts[i]) for i in range(n)])
-    if not np.all(np.isfinite(Qd)) or Qd.min() <= 0:
-        raise ConfigError("plant.parameters", "L(zeta) > 0 at every grid point",
-                          f"min {Qd.min():.4g}")
-    Q = np.diag(Qd)
-
-    eN = np.zeros(N)
-    eN[-1] = 1.0
-    cols = []
-    for pname, q in pde.ports.items():
-        col = np.zeros(nc)
-        for qq, p in pde.pairs:
-            if qq == q:
-                col[sl[p]] += pde.P1[q, p] * eN / h
-        for r in range(n):
-            v = pde.P0[r, q]
-            if v == 0 or r == q:
-                continue
-            if strain[r]:
-                # a strain row coupled to a strain effort at b: not on the grid of x_r
-                raise ConfigError("plant.P0", "no strain-strain coupling to an actuated port",
-                                  f"P0[{r},{q}] = {v}")
-            col[sl[r]] += v * eN / 2.0
-        cols.append(col)
-    B = np.column_stack(cols) if cols else np.zeros((nc, 0))
+    J, R, q, B, pts = assemble(pde, N)
     grid = {name: pts[i] for i, name in enumerate(pde.variables)}
-    return PHSystem(J=J, R=R, Q=Q, B=B, grid=grid, h=h, N=N, pde=pde,
-                    input_names=tuple(pde.ports), output_names=tuple(
-                        pde.output_names.get(p, p) for p in pde.ports))
+    return PHSystem(J=J, R=R, Q=np.diag(q), B=B, grid=grid, h=grid_step(pde.domain, int(N)),
+                    N=int(N), pde=pde, input_names=tuple(pde.ports),
+                    output_names=tuple(pde.output_names.get(p, p) for p in pde.ports))
 
 
 def eigenfrequencies(P: PHSystem, k: int | None = None) -> np.ndarray:

@@ -21,6 +21,8 @@ import numpy as np
 from .errors import ConfigError
 
 LATEST_POINTER = Path("results") / ".latest_design"
+_UMASK = os.umask(0)
+os.umask(_UMASK)
 PACKAGES = ("phsdesign", "numpy", "scipy", "control", "pyyaml", "typer", "matplotlib")
 
 
@@ -30,6 +32,7 @@ def atomic_write_bytes(path, data: bytes) -> Path:
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
     try:
+        os.chmod(tmp, 0o666 & ~_UMASK)  # mkstemp makes 0600; results are ordinary files
         with os.fdopen(fd, "wb") as f:
             f.write(data)
             f.flush()

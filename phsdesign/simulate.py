@@ -1,0 +1,777 @@
+"""Closed-loop simulation of the paper's scenarios (Section 4.3) by exact discretization.
+
+The observer-based controller (paper eqs. (ControlLaw), (LuenbergerObserver))
+
+    u = r - K x_hat,   x_hat' = A_c x_hat + L y + B r,   A_c = A - B K - L C,
+
+closes the loop around a plant x' = A_h x + B_h u, y = C_h x. With B_c = L this is the
+augmented system of paper eq. (AugmentedSys)
+
+    d/dt [x; x_hat] = [[A_h, -B_h K], [L C_h, A_c]] [x; x_hat] + [B_h; B] r.
+
+Two loops are simulated: the controller on the refined plant P_o (``simulate.plant_n_c``
+states, the "real" beam) and on its own design model P (``plant.n_c`` states). For the
+design model the observer error x - x_hat obeys the autonomous (A - L C) dynamics of
+paper eq. (AugmentedSys3).
+
+Method
+------
+The loop is linear time-invariant and r(t) is piecewise constant, so the sampled
+trajectory is known exactly (zero-order hold, no integration error):
+
+    x_{k+1} = Phi x_k + Gamma r_k,   [[Phi, Gamma], [0, I]] = expm([[A_cl, B_cl], [0, 0]] dt).
+
+No ODE integrator is involved: the dynamics are stiff and oscillatory (|Im lambda| up to
+about 1e6 rad/s at n = 200), where solve_ivp needs about a million steps.
+
+Reference switching times must fall on the sample grid t_k = k dt: a time that is not
+a multiple of dt (to 1e-6 of a step) is a :class:`ConfigError`, not silently rounded,
+because rounding would move the step by up to dt/2 and break the exactness claim (on
+the paper's beam, moving the 100 N step by one 1e-5 s sample changes w(b, t) by up to
+0.25 mm, 1 % of the final deflection). Switches after t_end are never reached.
+
+Initial state: each plant at the static equilibrium under the tip loads of
+``simulate.initial`` (and ``extra_initial``), generated from the physics by
+:func:`phsdesign.discretize.static_tip_load`; the observer at x_hat = 0.
+
+The recursion is evaluated "parallel in time": the horizon is cut into chunks of p
+steps (aligned with the reference switches), the chunk start states follow from a
+coarse recursion with (Phi^p, Gamma_p) obtained by repeated squaring
+(Gamma_{a+b} = Phi^b Gamma_a + Gamma_b), and then all chunks (and all initial
+conditions) advance together, one matrix-matrix product per step. This is the same
+recursion up to round-off, but runs at BLAS-3 instead of BLAS-2 speed, and the
+outputs are projected block-wise by one GEMM per block instead of per sample.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import NamedTuple
+
+import numpy as np
+import scipy.linalg as sla
+
+from . import discretize as dz
+from .discretize import PHSystem
+from .errors import ConfigError
+from .threads import blas_threads
+
+#: A reference time counts as on the sample grid when it is within this fraction of a
+#: step of a sample (float representation of t / dt, e.g. 0.2 / 1e-5).
+GRID_TOL = 1e-6
+#: Settling band (2 %) of the settling times in the summary.
+SETTLING_BAND = 0.02
+#: Upper bound of the output memory (bytes) before a ConfigError suggests a larger dt.
+MAX_OUTPUT_BYTES = 4e9
+#: Rows (chunks x initial conditions) advanced together by the parallel-in-time
+#: recursion; measured on the paper's scenario, the GEMM rate saturates near this.
+TARGET_ROWS = 128
+#: Bytes of states buffered between two output projections.
+BLOCK_BYTES = 4e6
+
+
+# ----------------------------------------------------------------------------- scenario
+@dataclass(frozen=True)
+class Scenario:
+    """A simulation scenario: horizon, sampling, initial conditions, reference.
+
+    Attributes
+    ----------
+    t_end, dt : float
+        Horizon [s] and sampling step [s]; t_end = n_steps dt.
+    n_steps : int
+    initial : tuple of (float, float)
+        (tip force [N], tip torque [N m]) of each initial static equilibrium; the first
+        is the primary one, the others come from ``simulate.extra_initial``.
+    reference : tuple of (int, str, float)
+        (sample index, port, value): from that sample on, r[port] = value.
+    plant_n_c : int
+        State dimension of the refined plant P_o.
+    label : str
+        ``"paper"`` (the ``simulate`` section) or ``"deformation"`` (the paper's second
+        scenario, ``simulate.deformation``).
+    """
+
+    t_end: float
+    dt: float
+    n_steps: int
+    initial: tuple
+    reference: tuple
+    plant_n_c: int
+    label: str = "paper"
+
+    @property
+    def t(self) -> np.ndarray:
+        """Sample times t_k = k dt, k = 0..n_steps."""
+        return self.dt * np.arange(self.n_steps + 1)
+
+    def switch_steps(self) -> list[int]:
+        """Sample indices (0 < k < n_steps) where r changes."""
+        return sorted({k for k, _, _ in self.reference if 0 < k < self.n_steps})
+
+    def pieces(self, ports) -> list[tuple[int, int, np.ndarray]]:
+        """Constant pieces (k0, k1, r) of r(t): r_k = r for k0 <= k < k1."""
+        idx = {p: i for i, p in enumerate(ports)}
+        bounds = [0, *self.switch_steps(), self.n_steps]
+        out = []
+        for k0, k1 in itertools.pairwise(bounds):
+            r = np.zeros(len(ports))
+            for k, port, value in sorted(self.reference, key=lambda e: e[0]):
+                if k <= k0:
+                    r[idx[port]] = value
+            out.append((k0, k1, r))
+        return out
+
+    def reference_samples(self, ports) -> np.ndarray:
+        """r(t_k) at every sample, shape (n_steps + 1, m) (the value held after t_k)."""
+        R = np.zeros((self.n_steps + 1, len(ports)))
+        for k0, k1, r in self.pieces(ports):
+            R[k0:k1 + 1] = r
+        return R
+
+    def summary(self) -> dict:
+        return {"label": self.label, "t_end": self.t_end, "dt": self.dt,
+                "n_samples": self.n_steps + 1, "plant_n_c": self.plant_n_c,
+                "initial": [{"tip_force": f, "tip_torque": m} for f, m in self.initial],
+                "reference": [{"time": k * self.dt, "step": k, "port": p, "value": v}
+                              for k, p, v in self.reference]}
+
+
+def _on_grid(t: float, dt: float, key: str) -> int:
+    n = t / dt
+    k = round(n)
+    if abs(n - k) > GRID_TOL:
+        good = t / math.ceil(n) if n > 0 else dt
+        raise ConfigError(key, f"a multiple of the sampling step dt = {dt:g} (the exact "
+                          "zero-order-hold discretization switches the reference on "
+                          "samples)", f"{t:g} = {n:.6g} dt",
+                          hint=f"use dt = {good:.6g} or move the time onto the grid")
+    return int(k)
+
+
+def scenario(cfg: dict, *, t_end: float | None = None, dt: float | None = None,
+             plant_n_c: int | None = None, deformation: bool = False) -> Scenario:
+    """The scenario of a resolved config's ``simulate`` section, with overrides.
+
+    ``deformation=True`` selects the paper's second scenario (figure Deformation):
+    t_end = ``simulate.deformation.t_end`` and the reference times shifted so that the
+    first switch happens at ``simulate.deformation.step_time``. Explicit ``t_end`` /
+    ``dt`` / ``plant_n_c`` override the config.
+
+    Raises
+    ------
+    ConfigError
+        A reference time or t_end not on the sample grid, negative times, two
+        switches of one port at the same time, bad plant_n_c.
+    """
+    s = cfg["simulate"]
+    ports = cfg["plant"]["boundary"]["right"]
+    refs = [(float(r["time"]), r["port"], float(r["value"]), i)
+            for i, r in enumerate(s["reference"])]
+    label = "paper"
+    T = float(s["t_end"])
+    if deformation:
+        label = "deformation"
+        T = float(s["deformation"]["t_end"])
+        if refs:
+            shift = float(s["deformation"]["step_time"]) - min(r[0] for r in refs)
+            refs = [(tt + shift, p, v, i) for tt, p, v, i in refs]
+    T = float(t_end) if t_end is not None else T
+    h = float(dt) if dt is not None else float(s["dt"])
+    if not (np.isfinite(T) and T > 0):
+        raise ConfigError("simulate.t_end", "a positive number", repr(T))
+    if not (np.isfinite(h) and 0 < h <= T):
+        raise ConfigError("simulate.dt", f"a step in (0, t_end = {T:g}]", repr(h))
+    n_steps = _on_grid(T, h, "simulate.t_end")
+    events, seen = [], set()
+    for tt, port, value, i in refs:
+        key = f"simulate.reference[{i}].time"
+        if tt < 0:
+            raise ConfigError(key, "a time >= 0", f"{tt:g}")
+        if port not in ports:
+            raise ConfigError(f"simulate.reference[{i}].port",
+                              f"one of the actuated ports {ports}", repr(port))
+        if tt > T:
+            continue  # never reached within the horizon
+        k = _on_grid(tt, h, key)
+        if (k, port) in seen:
+            raise ConfigError(key, f"one switch per port and time ({port!r} switches "
+                              f"twice at t = {tt:g})", "a duplicate")
+        seen.add((k, port))
+        events.append((k, port, value))
+    inits = [s["initial"], *(s["extra_initial"] or [])]
+    initial = tuple((float(d.get("tip_force", 0.0)), float(d.get("tip_torque", 0.0)))
+                    for d in inits)
+    pn = s["plant_n_c"] if plant_n_c is None else plant_n_c
+    if isinstance(pn, bool) or int(pn) != pn or pn <= 0:
+        raise ConfigError("simulate.plant_n_c", "a positive integer", repr(pn))
+    return Scenario(t_end=n_steps * h, dt=h, n_steps=n_steps, initial=initial,
+                    reference=tuple(sorted(events, key=lambda e: e[0])),
+                    plant_n_c=int(pn), label=label)
+
+
+# --------------------------------------------------------------------------- controller
+@dataclass(frozen=True)
+class ObserverController:
+    """The observer-based controller of paper eqs. (ControlLaw)-(LuenbergerObserver).
+
+    u = r - K x_hat,  x_hat' = A_c x_hat + L y + B r, with A_c = (J_c - R_c) Q_c
+    = A - B K - L C (MatchingConditions) and (A, B, C, Q) of the design model P.
+    """
+
+    model: PHSystem
+    K: np.ndarray
+    L: np.ndarray
+    Ac: np.ndarray
+    name: str = "design"
+
+    @classmethod
+    def from_design(cls, d) -> ObserverController:
+        """From a :class:`~phsdesign.pipeline.Design`."""
+        return cls(model=d.plant, K=d.K, L=d.L, Ac=d.Ac, name=d.config["name"])
+
+    @classmethod
+    def from_files(cls, cfg: dict, arrays: dict, where: str = "design.npz"):
+        """From a written design (``io.load_design_files``): the design model is rebuilt
+        from its config and checked against the stored J, R, Q, B."""
+        from .config import build_plant
+
+        P = build_plant(cfg)
+        for k in ("J", "R", "Q", "B"):
+            a = np.asarray(arrays[k], dtype=float)
+            ref = getattr(P, k)
+            if a.shape != ref.shape or not np.allclose(a, ref, rtol=1e-10, atol=0.0):
+                raise ConfigError(where, f"{k} matching its config.yaml (n_c = {P.n})",
+                                  f"a different {k} of shape {a.shape}")
+        K, L, Ac = (np.asarray(arrays[k], dtype=float) for k in ("K", "L", "Ac"))
+        for k, a, shape in (("K", K, (P.m, P.n)), ("L", L, (P.n, P.m)),
+                            ("Ac", Ac, (P.n, P.n))):
+            if a.shape != shape:
+                raise ConfigError(where, f"{k} of shape {shape}", f"shape {a.shape}")
+        return cls(model=P, K=K, L=L, Ac=Ac, name=cfg["name"])
+
+
+def closed_loop(plant: PHSystem, ctrl: ObserverController) -> tuple[np.ndarray, np.ndarray]:
+    """A_cl, B_cl of paper eq. (AugmentedSys) for the controller on ``plant``.
+
+    State [x; x_hat] (plant first), input r:
+    A_cl = [[A_h, -B_h K], [L C_h, A_c]], B_cl = [B_h; B].
+    """
+    if plant.m != ctrl.model.m or tuple(plant.input_names) != tuple(ctrl.model.input_names):
+        raise ConfigError("simulate", f"a plant with the design's inputs "
+                          f"{list(ctrl.model.input_names)}", f"{list(plant.input_names)}")
+    A_h, B_h, C_h = plant.A, plant.B, plant.C
+    A_cl = np.block([[A_h, -B_h @ ctrl.K], [ctrl.L @ C_h, ctrl.Ac]])
+    B_cl = np.vstack([B_h, ctrl.model.B])
+    return A_cl, B_cl
+
+
+def exact_discretization(A: np.ndarray, B: np.ndarray, dt: float):
+    """Phi = e^{A dt} and Gamma = int_0^dt e^{A s} ds B (zero-order hold).
+
+    Both blocks of expm([[A, B], [0, 0]] dt) = [[Phi, Gamma], [0, I]]; exact for any dt
+    (up to the rounding of expm), no inverse of A needed.
+    """
+    n, m = B.shape
+    M = np.zeros((n + m, n + m))
+    M[:n, :n] = A * dt
+    M[:n, n:] = B * dt
+    E = sla.expm(M)
+    return np.ascontiguousarray(E[:n, :n]), np.ascontiguousarray(E[:n, n:])
+
+
+# --------------------------------------------------------------------------- recursion
+class Output(NamedTuple):
+    """One sampled output of the closed-loop state s.
+
+    kind ``"linear"``: ``matrix @ s[rows]`` (q values); ``"energy"``:
+    1/2 s[rows]^T W s[rows] with ``matrix`` the diagonal of W (1-D) or W (2-D);
+    ``"difference_norm"``: ||s[rows[0]] - s[rows[1]]||_2 (``matrix`` unused).
+    ``primary_only``: only for the first initial condition.
+    """
+
+    kind: str
+    matrix: np.ndarray | None
+    rows: slice | tuple = slice(None)
+    primary_only: bool = False
+
+
+def _evaluate(out: Output, S: np.ndarray) -> np.ndarray:
+    """Evaluate ``out`` on states S (one per row) by one product per call."""
+    if out.kind == "linear":
+        Y, M = S[:, out.rows], out.matrix
+        # few outputs: M @ Y^T keeps the long dimension in the GEMM's columns
+        return (M @ Y.T).T if M.shape[0] < 8 else Y @ M.T
+    if out.kind == "energy":
+        Y, W = S[:, out.rows], out.matrix
+        if W.ndim == 1:
+            return 0.5 * np.einsum("ij,ij,j->i", Y, Y, W)
+        return 0.5 * np.einsum("ij,ij->i", Y @ W, Y)
+    if out.kind == "difference_norm":
+        D = S[:, out.rows[0]] - S[:, out.rows[1]]
+        return np.sqrt(np.einsum("ij,ij->i", D, D))
+    raise ValueError(f"unknown output kind {out.kind!r}")
+
+
+class _Powers:
+    """(Phi^j, Gamma_j) with x_{k+j} = Phi^j x_k + Gamma_j r for constant r, from the
+    binary expansion of j over repeated squares (Gamma_{a+b} = Phi^b Gamma_a + Gamma_b)."""
+
+    def __init__(self, Phi, Gamma):
+        self.sq = [(Phi, Gamma)]
+        self.cache = {}
+
+    def __call__(self, j: int):
+        if j in self.cache:
+            return self.cache[j]
+        while (1 << len(self.sq)) <= j:
+            P, G = self.sq[-1]
+            self.sq.append((P @ P, P @ G + G))
+        n, m = self.sq[0][1].shape
+        Pa, Ga = np.eye(n), np.zeros((n, m))
+        for i, (P, G) in enumerate(self.sq):
+            if j >> i & 1:
+                Pa, Ga = P @ Pa, P @ Ga + G
+        self.cache[j] = (Pa, Ga)
+        return Pa, Ga
+
+
+def propagate(Phi: np.ndarray, Gamma: np.ndarray, x0: np.ndarray, pieces, outputs: dict,
+              *, chunk: int | None = None,
+              progress: Callable[[float], None] | None = None) -> dict:
+    """Sampled outputs of x_{k+1} = Phi x_k + Gamma r_k for several initial states.
+
+    Parameters
+    ----------
+    Phi, Gamma : ndarray (n, n), (n, m)
+        From :func:`exact_discretization`.
+    x0 : ndarray (n,) or (n, n_ic)
+        Initial states, one column per initial condition.
+    pieces : list of (k0, k1, r)
+        r_k = r for k0 <= k < k1, covering 0..n_steps (:meth:`Scenario.pieces`).
+    outputs : dict of str -> :class:`Output`
+    chunk : int, optional
+        Steps per chunk of the parallel-in-time recursion (default: about n_steps
+        n_ic / TARGET_ROWS); ``chunk >= n_steps`` is the plain sequential recursion.
+    progress : callable, optional
+        Called with the fraction done (0..1).
+
+    Returns
+    -------
+    dict of str -> ndarray (n_ic, n_steps + 1) for scalar outputs, (n_ic, n_steps + 1, q)
+    for linear ones (n_ic = 1 when ``primary_only``).
+    """
+    x0 = np.asarray(x0, dtype=float)
+    if x0.ndim == 1:
+        x0 = x0[:, None]
+    n, n_ic = x0.shape
+    n_steps = pieces[-1][1]
+    if chunk is None:
+        chunk = max(1, math.ceil(n_steps * n_ic / TARGET_ROWS))
+    chunk = max(1, min(int(chunk), n_steps))
+    starts, lens, rs = [], [], []
+    for k0, k1, r in pieces:
+        for s in range(k0, k1, chunk):
+            starts.append(s)
+            lens.append(min(chunk, k1 - s))
+            rs.append(np.asarray(r, dtype=float))
+    M = len(starts)
+    # coarse pass: the chunk start states, all initial conditions at once
+    powers = _Powers(Phi, Gamma)
+    X = np.empty((n_ic, M, n))
+    x = x0.T.copy()
+    for j in range(M):
+        X[:, j] = x
+        Pj, Gj = powers(lens[j])
+        x = x @ Pj.T + Gj @ rs[j]
+    X = X.reshape(n_ic * M, n)
+    F = np.tile(np.array(rs) @ Gamma.T, (n_ic, 1))  # Gamma r of each row
+    PhiT = np.ascontiguousarray(Phi.T)
+    n_rows = n_ic * M
+    n_loc = max(lens) + 1  # local samples 0..len of each chunk
+    b = int(max(1, min(n_loc, BLOCK_BYTES // (8 * n_rows * n))))
+    loc = {}
+    for name, o in outputs.items():
+        rows = M if o.primary_only else n_rows
+        q = () if o.kind != "linear" else (o.matrix.shape[0],)
+        loc[name] = np.empty((n_loc, rows) + q)
+    buf = np.empty((b, n_rows, n))
+    nxt = np.empty((n_rows, n))
+    buf[0] = X
+    i0, filled = 0, 1  # buf[:filled] holds the local samples i0 .. i0 + filled - 1
+    while True:
+        if filled == b or i0 + filled == n_loc:
+            S = buf[:filled]
+            for name, o in outputs.items():
+                rows = M if o.primary_only else n_rows
+                Y = _evaluate(o, S[:, :rows].reshape(filled * rows, n))
+                loc[name][i0:i0 + filled] = Y.reshape((filled, rows) + Y.shape[1:])
+            if progress is not None:
+                progress((i0 + filled) / n_loc)
+            i0 += filled
+            if i0 == n_loc:
+                break
+            np.matmul(buf[filled - 1], PhiT, out=nxt)
+            np.add(nxt, F, out=buf[0])
+            filled = 1
+        else:
+            np.matmul(buf[filled - 1], PhiT, out=buf[filled])
+            buf[filled] += F
+            filled += 1
+    result = {}
+    for name, o in outputs.items():
+        ics = 1 if o.primary_only else n_ic
+        arr = loc[name]
+        full = np.empty((ics, n_steps + 1) + arr.shape[2:])
+        for ic in range(ics):
+            for j in range(M):
+                full[ic, starts[j]:starts[j] + lens[j] + 1] = arr[:lens[j] + 1, ic * M + j]
+        result[name] = full
+    return result
+
+
+# ---------------------------------------------------------------------------- results
+@dataclass(frozen=True)
+class LoopResult:
+    """Sampled signals of one closed loop (the controller on one plant).
+
+    Arrays have one row per initial condition (primary first) unless noted.
+
+    Attributes
+    ----------
+    plant_n : int
+        State dimension of the plant of this loop.
+    w_tip, w_tip_hat : ndarray (n_ic, n_t)
+        Tip displacement w(b, t) = c_h x and its estimate w_hat(b, t) = c x_hat [m],
+        c_h, c the tip operators of this plant and of the design model.
+    energy, energy_hat : ndarray (n_ic, n_t)
+        1/2 x^T Q_h x and 1/2 x_hat^T Q x_hat (Q of the design model) [J].
+    error_norm : ndarray (n_ic, n_t) or None
+        ||x - x_hat||_2, only when the plant is the design model.
+    w_field : ndarray (n_t, n_z)
+        w(zeta, t) at ``zeta`` (primary initial condition) [m].
+    zeta : ndarray (n_z,)
+    x_steady : ndarray
+        Steady state [x; x_hat] for the final reference (A_cl x = -B_cl r).
+    w_tip_steady : float
+        c_h x of that steady state.
+    """
+
+    plant_n: int
+    w_tip: np.ndarray
+    w_tip_hat: np.ndarray
+    energy: np.ndarray
+    energy_hat: np.ndarray
+    error_norm: np.ndarray | None
+    w_field: np.ndarray
+    zeta: np.ndarray
+    x_steady: np.ndarray
+    w_tip_steady: float
+
+    @property
+    def observer_error(self) -> np.ndarray:
+        """w(b, t) - w_hat(b, t)."""
+        return self.w_tip - self.w_tip_hat
+
+
+@dataclass(frozen=True)
+class Simulation:
+    """Both closed loops of one controller on one scenario.
+
+    ``plant`` is the loop on the refined plant P_o, ``model`` the loop on the design
+    model P; ``r`` is the reference at the samples, ``ports`` its components.
+    """
+
+    name: str
+    scenario: Scenario
+    t: np.ndarray
+    r: np.ndarray
+    ports: tuple
+    plant: LoopResult
+    model: LoopResult
+    design_n_c: int
+    timings: dict = field(default_factory=dict)
+
+    @property
+    def approximation_error(self) -> np.ndarray:
+        """e(b, t) = w^Po(b, t) - w^P(b, t) (figure RealVsDiscretized), (n_ic, n_t)."""
+        return self.plant.w_tip - self.model.w_tip
+
+    @property
+    def step_time(self) -> float:
+        """Time of the last change of r within the horizon (0 if none)."""
+        sw = self.scenario.switch_steps()
+        return float(sw[-1] * self.scenario.dt) if sw else 0.0
+
+    def arrays(self) -> dict:
+        """The ``simulation_nc<N>.npz`` contract (primary initial condition, 1-D in t),
+        plus ``*_family`` arrays (n_ic, n_t) over all initial conditions."""
+        p, m = self.plant, self.model
+        out = {
+            "t": self.t, "r": self.r, "ports": np.array(self.ports),
+            "w_tip": p.w_tip[0], "w_tip_hat": p.w_tip_hat[0],
+            "w_tip_design_model": m.w_tip[0], "w_tip_hat_design_model": m.w_tip_hat[0],
+            "observer_error": p.observer_error[0],
+            "observer_error_design_model": m.observer_error[0],
+            "approximation_error": self.approximation_error[0],
+            "energy": p.energy[0], "energy_hat": p.energy_hat[0],
+            "energy_design_model": m.energy[0], "energy_hat_design_model": m.energy_hat[0],
+            "error_norm": m.error_norm[0],
+            "w_field": p.w_field, "zeta": p.zeta,
+            "w_tip_steady": np.float64(p.w_tip_steady),
+            "w_tip_steady_design_model": np.float64(m.w_tip_steady),
+            "initial_tip_force": np.array([f for f, _ in self.scenario.initial]),
+            "initial_tip_torque": np.array([tq for _, tq in self.scenario.initial]),
+            "energy_family": p.energy, "energy_hat_family": p.energy_hat,
+            "energy_design_model_family": m.energy,
+            "energy_hat_design_model_family": m.energy_hat,
+            "error_norm_family": m.error_norm,
+            "plant_n_c": np.int64(p.plant_n), "design_n_c": np.int64(self.design_n_c),
+            "dt": np.float64(self.scenario.dt),
+        }
+        return out
+
+    def summary(self) -> dict:
+        """The ``simulation_nc<N>.json`` summary (primary initial condition)."""
+        t_s = self.step_time
+
+        def loop(lr: LoopResult) -> dict:
+            st = settling_time(self.t, lr.w_tip[0], lr.w_tip_steady, t_s)
+            d = {"plant_n_c": lr.plant_n,
+                 "final_tip_displacement": float(lr.w_tip[0, -1]),
+                 "steady_state_tip_displacement": lr.w_tip_steady,
+                 "settling_time_2pct": st,
+                 "settled": st is not None,
+                 "peak_observer_error": float(np.abs(lr.observer_error[0]).max()),
+                 "final_observer_error": float(lr.observer_error[0, -1]),
+                 "energy_end": float(lr.energy[0, -1]),
+                 "energy_hat_end": float(lr.energy_hat[0, -1])}
+            if lr.error_norm is not None:
+                d["error_norm_initial"] = float(lr.error_norm[0, 0])
+                d["error_norm_end"] = float(lr.error_norm[0, -1])
+            return d
+
+        e = self.approximation_error[0]
+        return {"name": self.name, "design_n_c": self.design_n_c,
+                "scenario": self.scenario.summary(), "step_time": t_s,
+                "settling_band": SETTLING_BAND,
+                "plant": loop(self.plant), "design_model": loop(self.model),
+                "max_approximation_error": float(np.abs(e).max()),
+                "method": "exact zero-order-hold discretization: expm of "
+                          "[[A_cl, B_cl], [0, 0]] dt, x_{k+1} = Phi x_k + Gamma r_k",
+                "timings_s": dict(self.timings)}
+
+
+def settling_time(t, w, w_final, t_step, band=SETTLING_BAND):
+    """Time after ``t_step`` from which |w - w_final| stays within ``band`` times the
+    size of the step |w_final - w(t_step)|; None if the signal has not settled by the
+    end of the horizon."""
+    k0 = int(np.argmin(np.abs(t - t_step)))
+    ww = w[k0:]
+    size = abs(w_final - ww[0])
+    if size == 0:
+        return 0.0
+    out = np.nonzero(np.abs(ww - w_final) > band * size)[0]
+    if out.size == 0:
+        return 0.0
+    k = out[-1] + 1
+    if k >= ww.size:
+        return None
+    return float(t[k0 + k] - t[k0])
+
+
+# --------------------------------------------------------------------------- simulate
+def refined_plant(ctrl: ObserverController, n_c: int) -> PHSystem:
+    """P_o: the design model's PDE discretized with ``n_c`` states."""
+    pde = ctrl.model.pde
+    if n_c % pde.n:
+        raise ConfigError("simulate.plant_n_c", f"a positive multiple of {pde.n} (state "
+                          f"variables of model {pde.name!r})", repr(n_c))
+    if n_c == ctrl.model.n:
+        return ctrl.model
+    return dz.discretize(pde, n_c // pde.n)
+
+
+def _initial_states(P: PHSystem, initial) -> np.ndarray:
+    cols = []
+    for i, (f, tq) in enumerate(initial):
+        try:
+            cols.append(dz.static_tip_load(P, f, tq))
+        except ValueError as exc:
+            key = "simulate.initial" if i == 0 else f"simulate.extra_initial[{i - 1}]"
+            raise ConfigError(key, "a tip load the model supports", str(exc)) from None
+    return np.column_stack(cols)
+
+
+def _loop(plant: PHSystem, ctrl: ObserverController, scen: Scenario, pieces, *,
+          chunk, progress, timings, tag) -> LoopResult:
+    t0 = time.perf_counter()
+    A_cl, B_cl = closed_loop(plant, ctrl)
+    Phi, Gamma = exact_discretization(A_cl, B_cl, scen.dt)
+    timings[f"expm_{tag}"] = time.perf_counter() - t0
+    n, nc = plant.n, ctrl.model.n
+    x0 = np.zeros((n + nc, len(scen.initial)))
+    x0[:n] = _initial_states(plant, scen.initial)
+    Wh = dz.displacement_operators(plant)["w"]
+    c_h = Wh[-1]
+    c = dz.tip_displacement_operator(ctrl.model)
+    tips = np.zeros((2, n + nc))
+    tips[0, :n] = c_h
+    tips[1, n:] = c
+    qd, qcd = np.diag(plant.Q), np.diag(ctrl.model.Q)
+    diag = (np.count_nonzero(plant.Q - np.diag(qd)) == 0
+            and np.count_nonzero(ctrl.model.Q - np.diag(qcd)) == 0)
+    outputs = {
+        "tips": Output("linear", tips),
+        "energy": Output("energy", qd if diag else plant.Q, slice(0, n)),
+        "energy_hat": Output("energy", qcd if diag else ctrl.model.Q, slice(n, n + nc)),
+        "field": Output("linear", Wh, slice(0, n), primary_only=True),
+    }
+    if plant is ctrl.model:
+        outputs["error_norm"] = Output("difference_norm", None, (slice(0, n), slice(n, 2 * n)))
+    t0 = time.perf_counter()
+    res = propagate(Phi, Gamma, x0, pieces, outputs, chunk=chunk, progress=progress)
+    timings[f"propagate_{tag}"] = time.perf_counter() - t0
+    r_final = pieces[-1][2]
+    x_ss = np.linalg.solve(A_cl, -B_cl @ r_final) if np.any(r_final) else np.zeros(n + nc)
+    return LoopResult(plant_n=n, w_tip=res["tips"][..., 0], w_tip_hat=res["tips"][..., 1],
+                      energy=res["energy"], energy_hat=res["energy_hat"],
+                      error_norm=res.get("error_norm"), w_field=res["field"][0],
+                      zeta=dz.nodes(plant), x_steady=x_ss,
+                      w_tip_steady=float(c_h @ x_ss[:n]))
+
+
+def simulate(ctrl, scen: Scenario, *, plant: PHSystem | None = None,
+             chunk: int | None = None, threads: int | None = 1,
+             progress: Callable[[float], None] | None = None) -> Simulation:
+    """Simulate the controller on the refined plant P_o and on its design model P.
+
+    Parameters
+    ----------
+    ctrl : ObserverController or Design
+    scen : Scenario
+        From :func:`scenario`.
+    plant : PHSystem, optional
+        The refined plant (default: the design model's PDE at ``scen.plant_n_c``).
+    chunk : int, optional
+        See :func:`propagate`.
+    threads : int or None
+        BLAS threads during the recursion (:func:`phsdesign.threads.blas_threads`).
+        1 by default: on the paper's scenario two threads speed the chunk products up
+        by at most 1.7x on an idle 2-core machine, but made the whole run 4-13x slower
+        when other processes shared the cores (benchmarks/bench_simulate.py); None
+        leaves the BLAS default.
+    progress : callable, optional
+        Called with the fraction done (0..1).
+
+    Initial state: each plant at the static equilibrium under the tip loads of
+    ``scen.initial`` (:func:`phsdesign.discretize.static_tip_load`), the observer at 0.
+    """
+    if not isinstance(ctrl, ObserverController):
+        ctrl = ObserverController.from_design(ctrl)
+    if ctrl.model.pde.name not in ("timoshenko", "wave"):
+        raise ConfigError("plant.model", "timoshenko or wave (the simulation reconstructs "
+                          "the displacement w)", repr(ctrl.model.pde.name))
+    n_ic = len(scen.initial)
+    bytes_out = 8 * (scen.n_steps + 1) * (n_ic * 12 + ctrl.model.N + scen.plant_n_c)
+    if bytes_out > MAX_OUTPUT_BYTES:
+        raise ConfigError("simulate.dt", f"at most {MAX_OUTPUT_BYTES / 1e9:g} GB of "
+                          "sampled outputs", f"{bytes_out / 1e9:.3g} GB for "
+                          f"{scen.n_steps + 1} samples", hint="use a larger dt")
+    timings = {}
+    t0 = time.perf_counter()
+    Po = plant if plant is not None else refined_plant(ctrl, scen.plant_n_c)
+    timings["discretize"] = time.perf_counter() - t0
+    ports = tuple(ctrl.model.input_names)
+    pieces = scen.pieces(ports)
+    # weights of the progress bar: the flops of each loop's recursion
+    w1, w2 = (Po.n + ctrl.model.n) ** 2, (2 * ctrl.model.n) ** 2
+    f1 = w1 / (w1 + w2)
+    p1 = None if progress is None else (lambda f: progress(f1 * f))
+    p2 = None if progress is None else (lambda f: progress(f1 + (1 - f1) * f))
+
+    def run():
+        lp = _loop(Po, ctrl, scen, pieces, chunk=chunk, progress=p1, timings=timings,
+                   tag="plant")
+        lm = _loop(ctrl.model, ctrl, scen, pieces, chunk=chunk, progress=p2,
+                   timings=timings, tag="design_model")
+        return lp, lm
+
+    if threads is None:
+        lp, lm = run()
+    else:
+        with blas_threads(limit=threads):
+            lp, lm = run()
+    return Simulation(name=ctrl.name, scenario=scen, t=scen.t,
+                      r=scen.reference_samples(ports), ports=ports, plant=lp, model=lm,
+                      design_n_c=ctrl.model.n, timings=timings)
+
+
+# ----------------------------------------------------------------------------- files
+FIGURES = ("tip_displacement", "observer_error", "approximation_error", "error_norm",
+           "energies", "deformation")
+
+
+def output_stem(scen: Scenario) -> str:
+    """``simulation_nc<N>`` (``simulation_nc<N>_deformation`` for that scenario)."""
+    stem = f"simulation_nc{scen.plant_n_c}"
+    return stem if scen.label == "paper" else f"{stem}_{scen.label}"
+
+
+def write_simulation(sims, out, cfg: dict, plot: bool = True, extra: dict | None = None):
+    """Write the simulation contract into folder ``out``; return {kind: path}.
+
+    ``sims``: one :class:`Simulation` or a list (primary first, then ``--compare``
+    designs, drawn together in the figures of both designs). Files:
+    ``<stem>.npz`` (:meth:`Simulation.arrays` of the primary), ``<stem>.json``
+    (:meth:`Simulation.summary` of each, with :func:`phsdesign.io.provenance`), and the
+    PNGs of :data:`FIGURES` (only ``deformation.png`` for the deformation scenario).
+    """
+    from pathlib import Path
+
+    from . import io
+
+    sims = sims if isinstance(sims, (list, tuple)) else [sims]
+    s0 = sims[0]
+    out = Path(out)
+    stem = output_stem(s0.scenario)
+    files = {"npz": io.save_npz(out / f"{stem}.npz", s0.arrays())}
+    timings = dict(s0.timings)
+    if plot:
+        from . import plots
+
+        t0 = time.perf_counter()
+        names = FIGURES if s0.scenario.label == "paper" else ("deformation",)
+        for name in names:
+            fn = getattr(plots, name)
+            fig = fn(sims) if name in ("tip_displacement", "observer_error",
+                                       "approximation_error") else fn(s0)
+            files[name] = io.save_figure(fig, out / f"{name}.png")
+        timings["plot"] = time.perf_counter() - t0
+    summary = s0.summary()
+    summary["timings_s"] = timings
+    if len(sims) > 1:
+        summary["compare"] = [s.summary() for s in sims[1:]]
+    summary.update(extra or {})
+    prov = io.provenance(cfg, timings)
+    summary.update({"config_hash": prov["config_hash"], "versions": prov["versions"]})
+    files["json"] = io.save_json(out / f"{stem}.json", summary)
+    return files
+
+
+def compatible_plant(plant: PHSystem, ctrl: ObserverController) -> PHSystem:
+    """``plant`` if it discretizes the same PDE as ctrl's design model (checked on the
+    refined matrices), else ConfigError: a ``--compare`` design must control the same
+    beam."""
+    other = refined_plant(ctrl, plant.n)
+    same = (other.n == plant.n and tuple(other.input_names) == tuple(plant.input_names)
+            and np.allclose(other.A, plant.A, rtol=1e-10, atol=0.0)
+            and np.allclose(other.B, plant.B, rtol=1e-10, atol=0.0))
+    if not same:
+        raise ConfigError(f"--compare {ctrl.name}", "a design of the same plant "
+                          "(model, domain, parameters, ports)", "a different plant")
+    return plant
