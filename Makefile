@@ -1,15 +1,22 @@
-# phsdesign: all set-up is done by these rules on a machine with only Python >= 3.10 and make.
+# phsdesign: every rule does its own set-up on a machine with only Python >= 3.10 and make.
+# Safe under `make -j`: each result has its own folder, and the venv is one stamped target.
 PYTHON ?= python3
 VENV   ?= .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
+PAPER_FAST ?=
+SWEEPS := $(wildcard configs/sweeps/*.yaml)
+SWEEP_OUT := $(patsubst configs/sweeps/%.yaml,results/sweeps/%/sweep.csv,$(SWEEPS))
 
-.PHONY: demo test test-all bench lint clean help
+.PHONY: help paper demo test test-all bench sweep lint clean
 
 help:
+	@echo "make paper     - create $(VENV), install, reproduce every figure of the paper into results/paper"
+	@echo "                 (PAPER_FAST=1: simulations sampled at 1e-4 s, for CI)"
 	@echo "make demo      - create $(VENV), install, run 'phsdesign design configs/beam.yaml'"
-	@echo "make test      - install test deps and run the fast test suite"
+	@echo "make test      - install the test dependencies and run the fast test suite"
 	@echo "make test-all  - also run the slow tests (-m slow)"
+	@echo "make sweep     - run every shipped sweep (configs/sweeps/*.yaml) into results/sweeps/"
 	@echo "make bench     - benchmark table (medians over repeated runs)"
 
 $(STAMP): pyproject.toml
@@ -18,14 +25,24 @@ $(STAMP): pyproject.toml
 	$(BIN)/python -m pip install --quiet -e '.[test]'
 	touch $(STAMP)
 
+paper: $(STAMP)
+	$(BIN)/phsdesign paper --out results/paper $(if $(filter 1 true yes,$(PAPER_FAST)),--fast,)
+
 demo: $(STAMP)
 	$(BIN)/phsdesign design configs/beam.yaml
+	$(BIN)/phsdesign verify --nc 200
 
 test: $(STAMP)
 	$(BIN)/python -m pytest -q
 
 test-all: $(STAMP)
 	$(BIN)/python -m pytest -q -m "slow or not slow"
+
+# one rule per shipped sweep file, so `make -j sweep` runs them side by side
+sweep: $(SWEEP_OUT)
+
+results/sweeps/%/sweep.csv: configs/sweeps/%.yaml $(STAMP)
+	$(BIN)/phsdesign sweep $< --out results/sweeps/$*
 
 bench: $(STAMP)
 	$(BIN)/python benchmarks/run.py

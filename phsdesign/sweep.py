@@ -47,7 +47,7 @@ class SweepSpec:
     def points(self) -> list[dict]:
         """The Cartesian product of the grids, in order (first key slowest)."""
         vals = [self.grid[k] for k in self.keys]
-        return [dict(zip(self.keys, combo)) for combo in itertools.product(*vals)]
+        return [dict(zip(self.keys, combo, strict=True)) for combo in itertools.product(*vals)]
 
 
 def parse_grid(items) -> dict:
@@ -179,12 +179,12 @@ def _evaluate(cfg, verify_nc) -> dict:
 
 
 def _verify(d, n) -> dict:
-    from .verify import verify_design
+    from .verify import verify
 
-    r = verify_design(d, n)
+    r = verify(d, n)
     out = {"verify_nc": n, "verdict": r.verdict, "stable": bool(r.stable),
-           "closed_loop_max_real": r.max_real, "noise_floor": r.noise_floor,
-           "margin": -r.max_real}
+           "closed_loop_max_real": r.spr.max_real, "noise_floor": r.spr.noise_floor,
+           "margin": -r.spr.max_real}
     if not r.stable:
         out.update(status="unstable", reason=f"closed loop unstable at n = {n}: {r.verdict}")
     return out
@@ -226,8 +226,6 @@ def run_sweep(spec: SweepSpec, out, jobs: int | None = None, force: bool = False
     ``executor``: ``process`` (concurrent.futures, ``jobs`` processes, default the number
     of cores) or ``dask`` (an existing cluster at ``scheduler``, or a LocalCluster).
     """
-    from . import io
-
     out = Path(out)
     points_dir = out / "points"
     points_dir.mkdir(parents=True, exist_ok=True)
@@ -244,8 +242,8 @@ def run_sweep(spec: SweepSpec, out, jobs: int | None = None, force: bool = False
                 rows[i] = run_point(*a)
                 tick(i + 1)
         else:
-            from concurrent.futures import ProcessPoolExecutor, as_completed
             import multiprocessing as mp
+            from concurrent.futures import ProcessPoolExecutor, as_completed
 
             ctx = mp.get_context("spawn" if sys.platform == "darwin" else "fork")
             with ProcessPoolExecutor(max_workers=jobs, mp_context=ctx) as ex:

@@ -1,0 +1,85 @@
+"""`phsdesign paper --fast` (issue 6): every figure file and the summary are written,
+and the summary's figures are the ones an independent run of the pipeline gives."""
+
+import re
+
+import numpy as np
+import pytest
+from conftest import ROOT
+from typer.testing import CliRunner
+
+import phsdesign
+from phsdesign.cli import app
+from phsdesign.paper import PAPER
+
+FIGURES = ["ClosedLoopEigenvalues2", "EigenvaluesAllAREDesign1", "EigenvaluesAllAREDesign2",
+           "DifferentDesign", "ObserverDesign", "RealVsDiscretized", "ErrorNorm",
+           "EstimatedEnergies", "Deformation"]
+
+
+@pytest.fixture(scope="module")
+def paper_out(tmp_path_factory):
+    out = tmp_path_factory.mktemp("paper")
+    r = CliRunner().invoke(app, ["paper", "--fast", "--out", str(out)])
+    assert r.exit_code == 0, r.output
+    return out, r.output
+
+
+def test_every_figure_and_the_summary_exist(paper_out):
+    out, log = paper_out
+    for f in FIGURES:
+        p = out / f"{f}.png"
+        assert p.exists() and p.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n", f
+        assert str(p) in log  # the command says where each figure went
+    text = (out / "summary.md").read_text()
+    for f in FIGURES:
+        assert f"({f}.png)" in text
+
+
+def _row(text, label):
+    for line in text.splitlines():
+        if line.startswith(f"| {label} |"):
+            return [c.strip() for c in line.strip("|").split("|")]
+    raise AssertionError(label)
+
+
+def test_summary_matches_an_independent_run(paper_out):
+    out, _ = paper_out
+    text = (out / "summary.md").read_text()
+    for key, col in (("design1", 2), ("design2", 4)):
+        cfg = phsdesign.load_config(ROOT / "configs" / PAPER[key]["config"])
+        # an independent route: the scipy solver instead of the summary's Lanzon
+        d = phsdesign.design(cfg)
+        row = _row(text, "min eig(Q_c)")
+        assert float(row[col]) == pytest.approx(d.riccati.min_eig, rel=1e-3)
+        row = _row(text, "max Re lambda(A - LC)")
+        assert float(row[col]) == pytest.approx(
+            d.diagnostics["spectral_abscissa"]["A_LC"], rel=1e-3)
+        # the paper's stated settings are the ones used
+        assert _row(text, "R_c")[col] == f"{PAPER[key]['R_c']:g} I"
+        assert _row(text, "n_c")[col] == "80"
+        assert _row(text, "verdict, n = 200")[col] == "stable"
+        assert _row(text, "LQG baseline, n = 200")[col].startswith("unstable")
+    wave = re.search(r"\| LQG design on the refined model \| unstable \| (\w+)", text)
+    assert wave and wave.group(1) == "unstable"
+
+
+def test_final_tip_displacement_is_the_closed_loop_steady_state(paper_out):
+    """w(b, 0.4) in the summary is within the 2 % settling band of the steady state
+    x = -A_cl^-1 B_cl r of the loop on n = 200 (paper eq. AugmentedSys), computed here by
+    a linear solve instead of a simulation."""
+    from phsdesign.discretize import tip_displacement_operator
+
+    out, _ = paper_out
+    text = (out / "summary.md").read_text()
+    for key, col in (("design1", 2), ("design2", 4)):
+        cfg = phsdesign.load_config(ROOT / "configs" / PAPER[key]["config"])
+        d = phsdesign.design(cfg)
+        Ph = phsdesign.build_plant(cfg, 200)
+        Acl = np.block([[Ph.A, -Ph.B @ d.K], [d.L @ Ph.C, d.Ac]])
+        Bcl = np.vstack([Ph.B, d.plant.B])
+        r = np.array([100.0, 0.0])
+        x = np.linalg.solve(Acl, -Bcl @ r)
+        w_ss = tip_displacement_operator(Ph) @ x[:Ph.n]
+        w_final = float(_row(text, "final tip displacement w(b, 0.4) [mm]")[col]) / 1e3
+        assert abs(w_final - w_ss) <= 0.02 * abs(w_ss)
