@@ -65,7 +65,8 @@ def main(argv=None):
         m = statistics.median(ts)
         med[c["name"]] = m
         rows.append((c, m, min(ts), len(ts)))
-    print("\n| case | median [s] | min [s] | runs | target [s] | within target | ratio to baseline |")
+    print("\n| case | median [s] | min [s] | runs | target [s] | within target "
+          "| ratio to baseline |")
     print("|---|---:|---:|---:|---:|:---:|---|")
     out = []
     for c, m, mn, n in rows:

@@ -12,9 +12,17 @@ distributed port-Hamiltonian systems": discretize -> LQR -> SPR Riccati -> contr
 
 __version__ = "0.1.0"
 
-from .config import build_plant, load_config  # noqa: E402
-from .errors import AssumptionError, ConfigError, SolverError  # noqa: E402
-from .pipeline import Design, design  # noqa: E402
+from .config import build_plant, load_config
+from .errors import AssumptionError, ConfigError, SolverError
+from .pipeline import Design, design
 
-__all__ = ["__version__", "load_config", "build_plant", "design", "Design",
-           "ConfigError", "AssumptionError", "SolverError"]
+__all__ = [
+    "AssumptionError",
+    "ConfigError",
+    "Design",
+    "SolverError",
+    "__version__",
+    "build_plant",
+    "design",
+    "load_config",
+]

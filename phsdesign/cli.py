@@ -11,7 +11,6 @@ import functools
 import sys
 import time
 from pathlib import Path
-from typing import List, Optional
 
 import typer
 
@@ -20,7 +19,7 @@ from .errors import AssumptionError, ConfigError, SolverError
 
 app = typer.Typer(add_completion=False, no_args_is_help=True,
                   help="Observer-based boundary control of distributed port-Hamiltonian "
-                       "systems: discretize, design, verify, simulate.")
+                       "systems: discretize, design, verify, simulate, sweep, paper.")
 _state = {"debug": False}
 
 
@@ -52,21 +51,21 @@ def handle_errors(fn):
             if _state["debug"]:
                 raise
             typer.echo(f"error: {exc}", err=True)
-            raise typer.Exit(2)
+            raise typer.Exit(2) from None
         except (AssumptionError, SolverError) as exc:
             if _state["debug"]:
                 raise
             typer.echo(f"error: {exc}", err=True)
-            raise typer.Exit(3)
+            raise typer.Exit(3) from None
         except KeyboardInterrupt:
             typer.echo("interrupted", err=True)
-            raise typer.Exit(130)
+            raise typer.Exit(130) from None
         except Exception as exc:  # an unexpected failure: still one line without --debug
             if _state["debug"]:
                 raise
             typer.echo(f"internal error: {type(exc).__name__}: {exc} (rerun with --debug "
                        "for the traceback)", err=True)
-            raise typer.Exit(4)
+            raise typer.Exit(4) from None
 
     return wrapper
 
@@ -85,10 +84,10 @@ def _load(config: Path, overrides):
 @handle_errors
 def discretize(
     config: Path = typer.Argument(..., help="YAML config file."),
-    out: Optional[Path] = typer.Option(None, "--out", help="Output folder "
-                                       "[default: results/<name>]."),
-    nc: Optional[int] = typer.Option(None, "--nc", help="State dimension (overrides plant.n_c)."),
-    set_: Optional[List[str]] = SetOpt,
+    out: Path | None = typer.Option(None, "--out", help="Output folder "
+                                       "(default: results/<name>)."),
+    nc: int | None = typer.Option(None, "--nc", help="State dimension (overrides plant.n_c)."),
+    set_: list[str] | None = SetOpt,
 ):
     """Discretize the plant (staggered grids) and write plant.npz."""
     from . import io
@@ -116,11 +115,11 @@ def discretize(
 @handle_errors
 def design(
     config: Path = typer.Argument(..., help="YAML config file."),
-    out: Optional[Path] = typer.Option(None, "--out", help="Output folder "
-                                       "[default: results/<name>]."),
+    out: Path | None = typer.Option(None, "--out", help="Output folder "
+                                       "(default: results/<name>)."),
     mat: bool = typer.Option(False, "--mat", help="Also write design.mat for MATLAB."),
     no_plot: bool = typer.Option(False, "--no-plot", help="Skip eigenvalues.png."),
-    set_: Optional[List[str]] = SetOpt,
+    set_: list[str] | None = SetOpt,
 ):
     """Design the observer-based SPR-PH controller (LQR, Riccati, Prop:Main)."""
     from . import io
@@ -144,8 +143,9 @@ def design(
                   if cc else ""))
     typer.echo(f"SPR (KYP, P = Qc): epsilon = {s['kyp_certificate']['epsilon']:.4g}, "
                f"matching error {s['matching_errors']['Ac']:.1e}")
-    typer.echo(f"wrote {Path(files['npz']).parent}/ ({', '.join(Path(p).name for p in files.values())})"
-               f" in {time.perf_counter() - t0:.2f} s")
+    names = ", ".join(Path(p).name for p in files.values())
+    typer.echo(f"wrote {Path(files['npz']).parent}/ ({names}) in "
+               f"{time.perf_counter() - t0:.2f} s")
 
 
 # -- further commands are added below this line -------------------------------------
@@ -178,22 +178,22 @@ def _verify_lines(r):
 @app.command("verify")
 @handle_errors
 def verify_cmd(
-    design: Optional[Path] = typer.Argument(None, help="Design folder or design.npz "
+    design: Path | None = typer.Argument(None, help="Design folder or design.npz "
                                             "(default: the latest design)."),
-    nc: Optional[List[int]] = typer.Option(None, "--nc", help="Refined state dimension N, "
+    nc: list[int] | None = typer.Option(None, "--nc", help="Refined state dimension N, "
                                            "a multiple of the variable count; repeatable "
                                            "(default: verify.n_c of the design's config)."),
-    baseline: Optional[str] = typer.Option(None, "--baseline", help="Also verify the "
+    baseline: str | None = typer.Option(None, "--baseline", help="Also verify the "
                                            "standard observer design 'lqg' (same K, L "
                                            "from the dual LQR)."),
-    sweep_: Optional[str] = typer.Option(None, "--sweep", help="Verify the sizes "
+    sweep_: str | None = typer.Option(None, "--sweep", help="Verify the sizes "
                                          "start:stop:step (stop included) and plot the "
                                          "spectral abscissa against n."),
-    out: Optional[Path] = typer.Option(None, "--out", help="Output folder "
+    out: Path | None = typer.Option(None, "--out", help="Output folder "
                                        "(default: the design's folder)."),
     method: str = typer.Option("auto", "--method", help="auto (dense up to 3000 "
                                "closed-loop states), dense or sparse."),
-    band: Optional[float] = typer.Option(None, "--band", help="Sparse mode: upper end of "
+    band: float | None = typer.Option(None, "--band", help="Sparse mode: upper end of "
                                          "the frequency band in rad/s (default: twice "
                                          "the design model's largest frequency)."),
     no_plot: bool = typer.Option(False, "--no-plot", help="Skip the PNG figures."),
@@ -322,7 +322,7 @@ def simulate(
                                                            str(f2 / "design.npz")))
     plant = sim_mod.refined_plant(ctrl, scen.plant_n_c)
     sims = []
-    for i, c in enumerate(ctrls):
+    for c in ctrls:
         bar = _ProgressBar(f"simulate {c.name}")
         try:
             sims.append(sim_mod.simulate(c, scen, plant=sim_mod.compatible_plant(plant, c),
@@ -357,17 +357,17 @@ def simulate(
 def sweep(
     config: Path = typer.Argument(..., help="A config YAML (with --grid) or a sweep file "
                                   "(configs/sweeps/*.yaml: config, grid, verify_nc)."),
-    grid: Optional[List[str]] = typer.Option(None, "--grid", help="KEY=V1,V2,... with a "
+    grid: list[str] | None = typer.Option(None, "--grid", help="KEY=V1,V2,... with a "
                                              "dotted config key (repeatable)."),
-    verify_nc: Optional[int] = typer.Option(None, "--verify-nc", help="Verify every point "
+    verify_nc: int | None = typer.Option(None, "--verify-nc", help="Verify every point "
                                             "on a refined plant of this size."),
-    jobs: Optional[int] = typer.Option(None, "--jobs", "-j", help="Parallel workers "
-                                       "[default: number of cores]."),
-    out: Optional[Path] = typer.Option(None, "--out", help="Output folder "
-                                       "[default: results/sweeps/<name>]."),
+    jobs: int | None = typer.Option(None, "--jobs", "-j", help="Parallel workers "
+                                       "(default: number of cores)."),
+    out: Path | None = typer.Option(None, "--out", help="Output folder "
+                                       "(default: results/sweeps/<name>)."),
     force: bool = typer.Option(False, "--force", help="Redo points whose result exists."),
     executor: str = typer.Option("process", "--executor", help="process or dask."),
-    scheduler: Optional[str] = typer.Option(None, "--scheduler", help="Dask scheduler "
+    scheduler: str | None = typer.Option(None, "--scheduler", help="Dask scheduler "
                                             "address (tcp://host:8786); default: a local "
                                             "cluster."),
 ):
@@ -400,13 +400,25 @@ def sweep(
     typer.echo(f"wrote {outdir}/sweep.csv, sweep.json and plots")
 
 
+@app.command()
+@handle_errors
+def paper(
+    out: Path = typer.Option(Path("results/paper"), "--out", help="Output folder."),
+    fast: bool = typer.Option(False, "--fast", envvar="PAPER_FAST",
+                              help="Sample the simulations at dt = 1e-4 s (CI mode; also "
+                                   "PAPER_FAST=1)."),
+):
+    """Reproduce every figure of the paper and results/paper/summary.md."""
+    from .paper import reproduce
+
+    t0 = time.perf_counter()
+    reproduce(out, fast=fast, log=typer.echo)
+    typer.echo(f"wrote {out}/summary.md and the figures in {time.perf_counter() - t0:.1f} s")
+
+
 def main():
     """Entry point of the ``phsdesign`` script."""
-    try:
-        app()
-    except SystemExit:
-        raise
-    sys.exit(0)
+    app()
 
 
 if __name__ == "__main__":

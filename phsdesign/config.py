@@ -347,7 +347,8 @@ def _resolve_plant(raw):
                           repr(right))
     valid_ports = MODEL_PORTS.get(model) or tuple(d.get("ports", ()))
     if model == "general":
-        valid_ports = tuple(v for v, k in zip(d["variables"], d["kinds"]) if k == "strain")
+        valid_ports = tuple(v for v, k in zip(d["variables"], d["kinds"], strict=True)
+                            if k == "strain")
     for p in right:
         if p not in valid_ports:
             raise ConfigError("plant.boundary.right", f"ports from {list(valid_ports)}",

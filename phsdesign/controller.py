@@ -66,7 +66,8 @@ def matching_errors(ctrl: SPRController, A, B, C, K, Rc_target) -> dict:
     return {
         "Ac": float(np.linalg.norm(ctrl.Ac - Acl) / nA),
         "BcQc_K": float(np.linalg.norm(ctrl.Bc.T @ ctrl.Qc - K) / max(np.linalg.norm(K), 1e-300)),
-        "Jc_skew": float(np.linalg.norm(ctrl.Jc + ctrl.Jc.T) / max(np.linalg.norm(ctrl.Jc), 1e-300)),
+        "Jc_skew": float(np.linalg.norm(ctrl.Jc + ctrl.Jc.T)
+                         / max(np.linalg.norm(ctrl.Jc), 1e-300)),
         "Rc": float(np.linalg.norm(ctrl.Rc - Rc_target) / np.linalg.norm(Rc_target)),
         "Rc_min_eig": float(np.linalg.eigvalsh(ctrl.Rc)[0]),
     }

@@ -175,7 +175,7 @@ def assemble(pde: PortHamiltonianPDE, N: int, sparse: bool = False):
 
     nc = n * N
     cols = []
-    for _, qi in pde.ports.items():
+    for qi in pde.ports.values():
         col = np.zeros(nc)
         for qq, p in pde.pairs:
             if qq == qi:
@@ -325,7 +325,7 @@ def static_tip_load(P: PHSystem, force: float = 0.0, torque: float = 0.0) -> np.
     state for F = 10 N.)
     """
     x = np.zeros(P.n)
-    a, b = P.pde.domain
+    _, b = P.pde.domain
     name = P.pde.name
     if name == "timoshenko":
         z1, z3 = P.grid["shear_strain"], P.grid["curvature"]

@@ -50,9 +50,10 @@ def load_gain(path, shape, key="design.K") -> np.ndarray:
     try:
         obj = np.load(path, allow_pickle=False)
     except FileNotFoundError:
-        raise ConfigError(key, "an existing .npy or .npz file", f"no file {str(path)!r}")
+        raise ConfigError(key, "an existing .npy or .npz file",
+                          f"no file {str(path)!r}") from None
     except (OSError, ValueError) as exc:
-        raise ConfigError(key, "a readable .npy or .npz file", f"{path}: {exc}")
+        raise ConfigError(key, "a readable .npy or .npz file", f"{path}: {exc}") from exc
     if isinstance(obj, np.lib.npyio.NpzFile):
         if "K" not in obj.files:
             raise ConfigError(key, "an .npz file holding an array 'K'", f"keys {obj.files}")

@@ -136,8 +136,13 @@ def default_design_dir(cfg: dict) -> Path:
     return Path("results") / cfg["name"]
 
 
-def write_design(d, out=None, mat: bool = False, plot: bool = True) -> dict:
-    """Write the design contract into ``out``; return {kind: path}."""
+def write_design(d, out=None, mat: bool = False, plot: bool = True,
+                 update_latest: bool = True) -> dict:
+    """Write the design contract into ``out``; return {kind: path}.
+
+    ``update_latest`` records ``out`` in ``results/.latest_design`` (relative to the
+    working folder), the design that ``verify`` and ``simulate`` use without DESIGN.
+    """
     import time
 
     from .config import config_hash
@@ -162,10 +167,11 @@ def write_design(d, out=None, mat: bool = False, plot: bool = True) -> dict:
     summary["config_hash"] = config_hash(d.config)
     summary["versions"] = package_versions()
     files["json"] = save_json(out / "design.json", summary)
-    try:
-        atomic_write_text(LATEST_POINTER, str(out.resolve()) + "\n")
-    except OSError:
-        pass
+    if update_latest:
+        try:
+            atomic_write_text(LATEST_POINTER, str(out.resolve()) + "\n")
+        except OSError:
+            pass  # a read-only working folder: the design itself was written
     return files
 
 

@@ -16,8 +16,8 @@ paper's examples have that form; :meth:`PortHamiltonianPDE.__post_init__` checks
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Callable
 
 import numpy as np
 
@@ -84,7 +84,7 @@ class PortHamiltonianPDE:
         for k in self.kinds:
             if k not in ("strain", "momentum"):
                 raise ConfigError("plant.kinds", "'strain' or 'momentum'", repr(k))
-        self.pairs  # validates the pairing
+        _ = self.pairs  # evaluated for its check: raises ConfigError on a bad pairing
 
     @property
     def n(self) -> int:
@@ -165,7 +165,7 @@ def wave(T=1.0, rho=1.0, domain=(0.0, 1.0), ports=("force",)) -> PortHamiltonian
         L_diag=(fT, lambda z: 1.0 / frho(z)),
         domain=tuple(domain),
         ports={p: {"force": 0}[p] for p in ports},
-        output_names={p: "velocity" for p in ports},
+        output_names=dict.fromkeys(ports, "velocity"),
         parameters={"T": fT, "rho": frho},
     )
 

@@ -53,7 +53,7 @@ def _design(cfg_path, out, overrides=()):
 
     cfg = config_mod.load_config(cfg_path, list(overrides))
     d = design(cfg)
-    io.write_design(d, out, plot=True)
+    io.write_design(d, out, plot=True, update_latest=False)
     return d
 
 

@@ -17,7 +17,7 @@ from . import config as config_mod
 from .controller import SPRController, build_controller, kyp_certificate, matching_errors
 from .discretize import PHSystem
 from .errors import AssumptionError, SolverError
-from .feedback import check_hurwitz, lqr_gain, load_gain, spectral_abscissa
+from .feedback import check_hurwitz, load_gain, lqr_gain, spectral_abscissa
 from .riccati import RiccatiResult, hamiltonian, solve_spr_are
 from .threads import blas_threads
 

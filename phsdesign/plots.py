@@ -14,8 +14,8 @@ import matplotlib
 
 matplotlib.use("Agg")
 
-import numpy as np  # noqa: E402
-from matplotlib.figure import Figure  # noqa: E402
+import numpy as np
+from matplotlib.figure import Figure
 
 STYLES = {
     "A": dict(marker="o", facecolors="none", edgecolors="0.35", s=28, label=r"$\lambda(A)$"),
@@ -105,8 +105,8 @@ def sweep_heatmap(res, metric: str) -> Figure:
     pos = [v for v in vals_all if v > 0]
     norm = LogNorm(vmin=min(pos), vmax=max(pos)) if len(pos) >= 1 else None
     im = None
-    for ax, combo in zip(axes, combos):
-        sel = dict(zip(rest, combo))
+    for ax, combo in zip(axes, combos, strict=False):  # the grid may have spare axes
+        sel = dict(zip(rest, combo, strict=True))
         Z = np.full((len(ys), len(xs)), np.nan)
         status = np.full((len(ys), len(xs)), "", dtype=object)
         for r in res.rows:
@@ -128,8 +128,9 @@ def sweep_heatmap(res, metric: str) -> Figure:
                 st = status[i, j]
                 if st in ("", "ok"):
                     if np.isfinite(Z[i, j]):
+                        light = norm is not None and norm(Z[i, j]) > 0.6
                         ax.text(j, i, f"{Z[i, j]:.2g}", ha="center", va="center", fontsize=7,
-                                color="w")
+                                color="k" if light else "w")
                     continue
                 hatch = "xx" if st == "inadmissible" else "//"
                 ax.add_patch(Rectangle((j - 0.5, i - 0.5), 1, 1, fill=False, hatch=hatch,
@@ -213,7 +214,8 @@ def _mark_steps(ax, sim, label: bool = True):
             ax.axvline(t, color="0.5", ls=":", lw=1.0, zorder=1)
             if not label:
                 continue
-            ax.annotate(f"r: {port} {value:g} {_unit(port)}", (t, 1.0), xycoords=("data", "axes fraction"),
+            ax.annotate(f"r: {port} {value:g} {_unit(port)}", (t, 1.0),
+                        xycoords=("data", "axes fraction"),
                         xytext=(3, -3), textcoords="offset points", va="top", fontsize=7,
                         color="0.35")
 
@@ -549,4 +551,23 @@ def abscissa_sweep(results) -> Figure:
     ax.set_title(f"{results[0].name}: spectral abscissa on refined plants "
                  f"(controller n_c = {d})", fontsize=10)
     ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=8, framealpha=0.9)
+    return fig
+
+
+# == paper plots ==
+def eigenvalue_panels(panels, suptitle: str | None = None) -> Figure:
+    """Several eigenvalue plots side by side, two per row: the paper's (a)/(b) figures.
+
+    ``panels``: list of (title, {style key: eigenvalues}) (style keys of STYLES).
+    """
+    ncol = 2 if len(panels) > 1 else 1
+    nrow = int(np.ceil(len(panels) / ncol))
+    fig = Figure(figsize=(6.4 * ncol, 4.9 * nrow), layout="constrained")
+    axs = np.atleast_1d(fig.subplots(nrow, ncol, squeeze=False)).ravel()
+    for ax, (title, sets) in zip(axs, panels, strict=False):  # spare axes hidden below
+        eigenvalue_axes(ax, sets, title=title)
+    for ax in axs[len(panels):]:
+        ax.set_visible(False)
+    if suptitle:
+        fig.suptitle(suptitle, fontsize=11)
     return fig

@@ -241,7 +241,7 @@ def solve_spr_are(A_K: np.ndarray, Rc: np.ndarray, C_K: np.ndarray, method: str 
     try:
         solver = _SOLVERS[method]
     except KeyError:
-        raise ValueError(f"Unknown Riccati method {method!r}; expected one of {METHODS}")
+        raise ValueError(f"Unknown Riccati method {method!r}; expected one of {METHODS}") from None
     Qc, iters = solver(A_K, Rc, C_K)
     if not np.all(np.isfinite(Qc)):
         raise SolverError(f"Riccati method {method!r} returned non-finite entries")

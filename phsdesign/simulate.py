@@ -398,7 +398,7 @@ def propagate(Phi: np.ndarray, Gamma: np.ndarray, x0: np.ndarray, pieces, output
     for name, o in outputs.items():
         rows = M if o.primary_only else n_rows
         q = () if o.kind != "linear" else (o.matrix.shape[0],)
-        loc[name] = np.empty((n_loc, rows) + q)
+        loc[name] = np.empty((n_loc, rows, *q))
     buf = np.empty((b, n_rows, n))
     nxt = np.empty((n_rows, n))
     buf[0] = X
@@ -409,7 +409,7 @@ def propagate(Phi: np.ndarray, Gamma: np.ndarray, x0: np.ndarray, pieces, output
             for name, o in outputs.items():
                 rows = M if o.primary_only else n_rows
                 Y = _evaluate(o, S[:, :rows].reshape(filled * rows, n))
-                loc[name][i0:i0 + filled] = Y.reshape((filled, rows) + Y.shape[1:])
+                loc[name][i0:i0 + filled] = Y.reshape((filled, rows, *Y.shape[1:]))
             if progress is not None:
                 progress((i0 + filled) / n_loc)
             i0 += filled
@@ -426,7 +426,7 @@ def propagate(Phi: np.ndarray, Gamma: np.ndarray, x0: np.ndarray, pieces, output
     for name, o in outputs.items():
         ics = 1 if o.primary_only else n_ic
         arr = loc[name]
-        full = np.empty((ics, n_steps + 1) + arr.shape[2:])
+        full = np.empty((ics, n_steps + 1, *arr.shape[2:]))
         for ic in range(ics):
             for j in range(M):
                 full[ic, starts[j]:starts[j] + lens[j] + 1] = arr[:lens[j] + 1, ic * M + j]

@@ -373,7 +373,7 @@ def test_overrides(tmp_path):
     assert cfg["name"] == "config"  # default name: the file's stem
     cfg = config.load_config(path, [(["plant", "parameters", "EI"], "37*(1 + z)")])
     assert cfg["plant"]["parameters"]["EI"] == "37*(1 + z)"
-    with pytest.raises(ConfigError, match="plant.n_c"):
+    with pytest.raises(ConfigError, match=r"plant.n_c"):
         config.load_config(path, ["plant.n_c"])
 
 

@@ -37,7 +37,8 @@ LENGTH = 0.3
 # written directly in numpy for the reference (so the test does not trust the evaluator).
 BEAM_VARYING = {
     "T": ("3.4531e5*(1 + 0.2*z)", lambda z: 3.4531e5 * (1 + 0.2 * z)),
-    "rho": ("0.0643*(1 + 0.5*sin(pi*z/0.3))", lambda z: 0.0643 * (1 + 0.5 * np.sin(np.pi * z / 0.3))),
+    "rho": ("0.0643*(1 + 0.5*sin(pi*z/0.3))",
+            lambda z: 0.0643 * (1 + 0.5 * np.sin(np.pi * z / 0.3))),
     "EI": ("37.0116*exp(-z)", lambda z: 37.0116 * np.exp(-z)),
     "I_rho": ("2.1485e-6*(1 + z**2)", lambda z: 2.1485e-6 * (1 + z**2)),
 }
@@ -142,7 +143,7 @@ def test_varying_parameters_evaluated_at_grid_points():
     expected = h * np.concatenate([f["T"](half), 1 / f["rho"](full), f["EI"](half),
                                    1 / f["I_rho"](full)])
     np.testing.assert_allclose(np.diag(P.Q), expected, rtol=1e-14)
-    for name, pts in zip(P.pde.variables, (half, full, half, full)):
+    for name, pts in zip(P.pde.variables, (half, full, half, full), strict=True):
         np.testing.assert_allclose(P.grid[name], pts, rtol=1e-14)
 
     W = PLANTS["wave-varying"]()
@@ -198,7 +199,8 @@ def test_paper_grid_and_matrices():
     assert P.output_names == ("velocity", "angular_velocity")
 
     j = np.arange(1, N + 1)
-    for name, pts in zip(P.pde.variables, ((j - 0.5) * h, j * h, (j - 0.5) * h, j * h)):
+    for name, pts in zip(P.pde.variables, ((j - 0.5) * h, j * h, (j - 0.5) * h, j * h),
+                         strict=True):
         np.testing.assert_allclose(P.grid[name], pts, rtol=1e-14)
 
 

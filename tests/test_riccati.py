@@ -209,7 +209,7 @@ def test_sign_trap_primal_stabilizing_solution_is_rejected(config, solver, monke
         monkeypatch.setitem(riccati._SOLVERS, "schur",
                             lambda A_K, Rc, C_K, _X=candidate: (_X.copy(), 1))
         for refine in (False, True):
-            with pytest.raises(SolverError, match="not positive definite|residual"):
+            with pytest.raises(SolverError, match=r"not positive definite|residual"):
                 solve_spr_are(p.A_K, Rc, p.C_K, "schur", refine=refine)
     monkeypatch.undo()
 

@@ -11,14 +11,13 @@ import json
 
 import numpy as np
 import pytest
+from conftest import ROOT
 from typer.testing import CliRunner
 
 import phsdesign
 from phsdesign import sweep as sweep_mod
 from phsdesign.cli import app
 from phsdesign.pipeline import admissible_alpha_bound, state_feedback
-
-from conftest import ROOT
 
 CONFIGS = ROOT / "configs"
 BEAM = CONFIGS / "beam.yaml"
@@ -56,7 +55,7 @@ def test_2x2_sweep_rows_failures_and_resume(tmp_path, bounds):
     base = tmp_path / "beam_small.yaml"
     base.write_text(cfg_text)
     args = ["sweep", str(base), "--grid", "design.R_c=1,80", "--grid", "design.lqr.R=1,10",
-            "--out", str(out), "--jobs", "2"]
+            "--out", str(out), "--jobs", "2", "--verify-nc", "24"]
     r = runner.invoke(app, args)
     assert r.exit_code == 0, r.output
     rows = _read_csv(out / "sweep.csv")
@@ -69,6 +68,11 @@ def test_2x2_sweep_rows_failures_and_resume(tmp_path, bounds):
     assert "admissible alpha <" in bad["reason"]
     for key in [(1, 1), (1, 10), (80, 10)]:
         assert status[key]["status"] == "ok", status[key]["reason"]
+        # each admissible point was verified on the refined plant n = 24
+        assert status[key]["verify_nc"] == "24"
+        assert status[key]["verdict"].startswith("stable")
+        assert float(status[key]["margin"]) == pytest.approx(
+            -float(status[key]["closed_loop_max_real"]))
     # the sweep's metrics equal a direct design of the same point
     d = phsdesign.design(phsdesign.load_config(base, ["design.R_c=80", "design.lqr.R=10"]))
     got = status[(80, 10)]
@@ -78,6 +82,7 @@ def test_2x2_sweep_rows_failures_and_resume(tmp_path, bounds):
     js = json.loads((out / "sweep.json").read_text())
     assert js["counts"]["ok"] == 3 and js["counts"]["failed"] == 1
     assert (out / "sweep_observer_decay_rate.png").stat().st_size > 1000
+    assert (out / "sweep_margin.png").stat().st_size > 1000
 
     # a second run skips every point and reproduces the same table
     r2 = runner.invoke(app, args)
@@ -89,7 +94,7 @@ def test_2x2_sweep_rows_failures_and_resume(tmp_path, bounds):
     strip2 = [{k: v for k, v in x.items() if k != "wall_time_s"} for x in rows2]
     assert strip == strip2
     # --force redoes them
-    r3 = runner.invoke(app, args + ["--force"])
+    r3 = runner.invoke(app, [*args, "--force"])
     assert r3.exit_code == 0
     assert json.loads((out / "sweep.json").read_text())["counts"]["skipped"] == 0
 
@@ -139,7 +144,7 @@ def test_dask_executor_matches_process(tmp_path):
     a = sweep_mod.run_sweep(spec, tmp_path / "p", jobs=2, progress=False)
     b = sweep_mod.run_sweep(spec, tmp_path / "d", jobs=2, executor="dask", progress=False)
     keys = ["status", "alpha", "min_eig_Qc", "abscissa_A_LC", "riccati_residual"]
-    for ra, rb in zip(a.rows, b.rows):
+    for ra, rb in zip(a.rows, b.rows, strict=True):
         assert ra["params"] == rb["params"]
         for k in keys:
             assert ra.get(k) == rb.get(k), k

@@ -36,8 +36,7 @@ import phsdesign
 from phsdesign import io
 from phsdesign import verify as V
 from phsdesign.cli import app
-from phsdesign.config import build_pde, resolve
-from phsdesign.discretize import discretize
+from phsdesign.config import resolve
 
 ROOT = Path(__file__).resolve().parent.parent
 CONFIGS = ROOT / "configs"
@@ -208,7 +207,7 @@ def test_sparse_route_agrees_with_dense(beam1):
         ed, bd = a.spectrum.eig, a.spectrum.bounds
         sel = (np.abs(ed.imag) <= band[1]) & (np.abs(ed.real) <= sb.band_depth)
         assert sel.sum() > 100
-        for lam, bnd in zip(ed[sel], bd[sel]):
+        for lam, bnd in zip(ed[sel], bd[sel], strict=True):
             j = np.argmin(np.abs(sb.eig - lam))
             assert abs(sb.eig[j] - lam) <= bnd + sb.bounds[j] + 1e-9 * abs(lam)
         assert abs(b.max_real - a.spectrum.eig[np.abs(ed.imag) <= band[1]].real.max()) \
@@ -294,7 +293,7 @@ def test_cli_latest_design_contract(in_tmp, small_wave):
     with np.load(folder / "verify_nc40.npz") as z:
         for k in ("eig_plant", "eig_closed_loop", "max_real", "noise_floor",
                   "certificate_residual"):
-            assert k in z.files and f"baseline_{k}" in z.files or k == "eig_plant"
+            assert (k in z.files and f"baseline_{k}" in z.files) or k == "eig_plant"
         assert z["eig_closed_loop"].shape == (60,)
         assert z["eig_closed_loop"].real.max() == z["max_real"]
         assert np.isnan(z["baseline_certificate_residual"])
