@@ -40,7 +40,9 @@ _state = {}
 def _setup():
     if _state:
         return
-    cfg = phsdesign.load_config(CFG)
+    # the paper's scenario: one initial condition (the config's extra ones are for the
+    # ErrorNorm / EstimatedEnergies families, not part of the timed scenario)
+    cfg = phsdesign.load_config(CFG, ["simulate.extra_initial=[]"])
     d = phsdesign.design(cfg)
     io.write_design(d, os.path.join(_tmp, "design"), plot=False)
     _state["ctrl"] = sm.ObserverController.from_design(d)

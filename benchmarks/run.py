@@ -66,7 +66,7 @@ def main(argv=None):
         med[c["name"]] = m
         rows.append((c, m, min(ts), len(ts)))
     print("\n| case | median [s] | min [s] | runs | target [s] | within target "
-          "| ratio to baseline |")
+          "| speed-up: baseline median / this median |")
     print("|---|---:|---:|---:|---:|:---:|---|")
     out = []
     for c, m, mn, n in rows:
@@ -75,7 +75,7 @@ def main(argv=None):
         base = c.get("baseline")
         ratio = ""
         if base and base in med:
-            ratio = f"{med[base] / m:.2f}x faster than {base}" if m > 0 else ""
+            ratio = f"{med[base] / m:.2f} (baseline: {base})" if m > 0 else ""
         print(f"| {c['name']} | {m:.4f} | {mn:.4f} | {n} | "
               f"{'' if tgt is None else f'{tgt:g}'} | {ok} | {ratio} |")
         out.append({"name": c["name"], "median_s": m, "min_s": mn, "runs": n,

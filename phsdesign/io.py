@@ -216,3 +216,42 @@ def load_design_files(design=None) -> tuple[Path, dict, dict]:
         raise ConfigError(str(p / "design.npz"), "the design contract keys",
                           f"missing {missing}")
     return p, cfg, arrays
+
+
+CONTROLLER_KEYS = ("K", "L", "Ac", "Qc", "Rc")
+
+
+def checked_design_arrays(cfg: dict, arrays: dict, where: str):
+    """Rebuild the design model from its config and check a stored design against it.
+
+    The stored plant (J, R, Q, B) must be the plant that ``cfg`` discretizes at its
+    n_c (else the design was made from another model), and the controller arrays
+    (K, L, Ac, Qc, Rc) must have the design's shapes and finite entries. Returns
+    ``(P, arrays)``: the rebuilt :class:`~phsdesign.discretize.PHSystem` and the
+    arrays as float. Raises ConfigError naming ``where``.
+    """
+    from .config import build_plant
+
+    missing = [k for k in ("J", "R", "Q", "B", *CONTROLLER_KEYS) if k not in arrays]
+    if missing:
+        raise ConfigError(where, "the design contract keys", f"missing {missing}")
+    arr = {k: np.asarray(arrays[k], dtype=float) for k in ("J", "R", "Q", "B",
+                                                          *CONTROLLER_KEYS)}
+    P = build_plant(cfg)
+    model, n, m = cfg["plant"]["model"], P.n, P.m
+    for k in ("J", "R", "Q", "B"):
+        ref, got = getattr(P, k), arr[k]
+        scale = max(float(np.abs(ref).max()), 1e-300)
+        if got.shape != ref.shape or not np.allclose(got, ref, rtol=1e-10, atol=1e-12 * scale):
+            found = (f"{k} of shape {got.shape}" if got.shape != ref.shape else
+                     f"{k} differing by {np.abs(got - ref).max() / scale:.1e} (relative)")
+            raise ConfigError(where, f"the plant of its config.yaml (model {model!r}, "
+                              f"n_c = {n}, {m} inputs)", f"a design made from another "
+                              f"model ({found})")
+    shapes = {"K": (m, n), "L": (n, m), "Ac": (n, n), "Qc": (n, n), "Rc": (n, n)}
+    for k, shp in shapes.items():
+        if arr[k].shape != shp:
+            raise ConfigError(where, f"{k} of shape {shp}", f"shape {arr[k].shape}")
+        if not np.all(np.isfinite(arr[k])):
+            raise ConfigError(where, f"finite entries in {k}", "inf or nan")
+    return P, arr

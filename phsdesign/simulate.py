@@ -237,21 +237,12 @@ class ObserverController:
     @classmethod
     def from_files(cls, cfg: dict, arrays: dict, where: str = "design.npz"):
         """From a written design (``io.load_design_files``): the design model is rebuilt
-        from its config and checked against the stored J, R, Q, B."""
-        from .config import build_plant
+        from its config and checked against the stored arrays
+        (:func:`phsdesign.io.checked_design_arrays`)."""
+        from . import io
 
-        P = build_plant(cfg)
-        for k in ("J", "R", "Q", "B"):
-            a = np.asarray(arrays[k], dtype=float)
-            ref = getattr(P, k)
-            if a.shape != ref.shape or not np.allclose(a, ref, rtol=1e-10, atol=0.0):
-                raise ConfigError(where, f"{k} matching its config.yaml (n_c = {P.n})",
-                                  f"a different {k} of shape {a.shape}")
-        K, L, Ac = (np.asarray(arrays[k], dtype=float) for k in ("K", "L", "Ac"))
-        for k, a, shape in (("K", K, (P.m, P.n)), ("L", L, (P.n, P.m)),
-                            ("Ac", Ac, (P.n, P.n))):
-            if a.shape != shape:
-                raise ConfigError(where, f"{k} of shape {shape}", f"shape {a.shape}")
+        P, arr = io.checked_design_arrays(cfg, arrays, where)
+        K, L, Ac = arr["K"], arr["L"], arr["Ac"]
         return cls(model=P, K=K, L=L, Ac=Ac, name=cfg["name"])
 
 

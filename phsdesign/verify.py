@@ -151,31 +151,9 @@ def design_model(design=None) -> DesignModel:
 
 
 def _from_arrays(cfg, arrays, where, path) -> DesignModel:
-    missing = [k for k in ("J", "R", "Q", "B", "K", "L", "Ac", "Qc", "Rc") if k not in arrays]
-    if missing:
-        raise ConfigError(where, "the design contract keys", f"missing {missing}")
-    arr = {k: np.asarray(arrays[k], dtype=float) for k in
-           ("J", "R", "Q", "B", "K", "L", "Ac", "Qc", "Rc")}
-    model = cfg["plant"]["model"]
-    n = cfg["plant"]["n_c"]
-    P = config_mod.build_plant(cfg)
-    for k in ("J", "R", "Q", "B"):
-        ref = getattr(P, k)
-        got = arr[k]
-        scale = max(float(np.abs(ref).max()), 1e-300)
-        if got.shape != ref.shape or not np.allclose(got, ref, rtol=1e-10, atol=1e-12 * scale):
-            found = (f"{k} of shape {got.shape}" if got.shape != ref.shape else
-                     f"{k} differing by {np.abs(got - ref).max() / scale:.1e} (relative)")
-            raise ConfigError(where, f"the plant of its config.yaml (model {model!r}, "
-                              f"n_c = {n}, {P.m} inputs)", f"a design made from another "
-                              f"model ({found})")
-    m = P.m
-    shapes = {"K": (m, n), "L": (n, m), "Ac": (n, n), "Qc": (n, n), "Rc": (n, n)}
-    for k, s in shapes.items():
-        if arr[k].shape != s:
-            raise ConfigError(where, f"{k} of shape {s}", f"shape {arr[k].shape}")
-        if not np.all(np.isfinite(arr[k])):
-            raise ConfigError(where, f"finite entries in {k}", "inf or nan")
+    from . import io
+
+    P, arr = io.checked_design_arrays(cfg, arrays, where)
     return DesignModel(cfg, P.A, P.B, P.C, arr["K"], arr["L"], arr["Ac"], arr["Qc"],
                        arr["Rc"], None if path is None else Path(path))
 
