@@ -1,0 +1,41 @@
+"""Large cases behind `-m slow` (`make test-all`): the scales the benchmarks time."""
+
+import numpy as np
+import pytest
+from conftest import ROOT
+
+import phsdesign
+from phsdesign import verify as V
+from phsdesign.pipeline import check_rc
+
+BEAM = ROOT / "configs" / "beam.yaml"
+
+
+@pytest.mark.slow
+def test_design_320_auto_alpha_is_admissible_and_stable_on_800():
+    """At n_c = 320 alpha = 10 is far out of range; R_c: auto finds one, the three
+    acceptance checks of Prop:Main hold there, and the loop is stable on n = 800."""
+    cfg = phsdesign.load_config(BEAM, ["plant.n_c=320", "design.R_c=auto"])
+    d = phsdesign.design(cfg)
+    assert d.alpha < d.diagnostics["admissible_alpha_below"]
+    P = d.plant
+    A_K = P.A - P.B @ d.K
+    C_K = -(d.K.T @ P.C + P.C.T @ d.K)
+    assert check_rc(A_K, C_K, d.alpha).admissible
+    assert np.linalg.eigvalsh(d.controller.Qc)[0] > 0
+    assert d.diagnostics["matching_errors"]["Ac"] < 1e-12
+    r = V.verify(d, 800)
+    assert r.stable and r.spr.certificate["holds"]
+
+
+@pytest.mark.slow
+def test_sparse_route_at_20000_states():
+    """N = 20000: the certificate holds to round-off and the SPR loop is not unstable,
+    while the LQG baseline is unstable far above its error bounds."""
+    d = phsdesign.design(phsdesign.load_config(BEAM))
+    r = V.verify(d, 20000, baseline="lqg")
+    assert r.spr.certificate["holds"]
+    assert r.spr.certificate["relative_residual"] < 1e-12
+    assert r.verdict.startswith("stable")
+    assert r.baseline.verdict == "unstable"
+    assert r.baseline.max_real > 1e3 * r.baseline.noise_floor
