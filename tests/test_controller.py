@@ -15,7 +15,6 @@ import control
 import numpy as np
 import pytest
 import scipy.linalg as sla
-from threadpoolctl import threadpool_limits
 
 import phsdesign
 from phsdesign.controller import build_controller, kyp_certificate, matching_errors
@@ -24,11 +23,6 @@ CONFIGS = Path(__file__).resolve().parent.parent / "configs"
 SHIPPED = ["beam.yaml", "beam_design2.yaml", "wave.yaml"]
 EPS = np.finfo(float).eps
 
-
-@pytest.fixture(autouse=True, scope="module")
-def _one_blas_thread():
-    with threadpool_limits(limits=1, user_api="blas"):
-        yield
 
 
 @functools.cache

@@ -17,7 +17,6 @@ import numpy as np
 import pytest
 import scipy.io
 from PIL import Image
-from threadpoolctl import threadpool_limits
 from typer.testing import CliRunner
 
 import phsdesign
@@ -30,11 +29,6 @@ BEAM = ROOT / "configs" / "beam.yaml"
 CONTRACT = ["J", "R", "Q", "B", "A", "C", "K", "L", "Qc", "Jc", "Rc", "Bc", "Ac"]
 runner = CliRunner()
 
-
-@pytest.fixture(autouse=True, scope="module")
-def _one_blas_thread():
-    with threadpool_limits(limits=1, user_api="blas"):
-        yield
 
 
 @pytest.fixture(autouse=True)

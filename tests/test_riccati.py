@@ -22,7 +22,6 @@ import numpy as np
 import pytest
 import scipy.linalg as sla
 from scipy.optimize import brentq, minimize_scalar
-from threadpoolctl import threadpool_limits
 
 import phsdesign
 from phsdesign import riccati
@@ -36,12 +35,6 @@ CONFIGS = Path(__file__).resolve().parent.parent / "configs"
 PAPER = ["beam.yaml", "beam_design2.yaml"]
 EPS = np.finfo(float).eps
 
-
-@pytest.fixture(autouse=True, scope="module")
-def _one_blas_thread():
-    # 80..320-state dense problems: one BLAS thread is faster on the shared 2 cores
-    with threadpool_limits(limits=1, user_api="blas"):
-        yield
 
 
 # ----------------------------------------------------------------------------- helpers
