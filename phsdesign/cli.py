@@ -142,7 +142,8 @@ def design(
                + (f"; cross-check {cc['method']} differs by {cc['relative_difference']:.1e}"
                   if cc else ""))
     typer.echo(f"SPR (KYP, P = Qc): epsilon = {s['kyp_certificate']['epsilon']:.4g}, "
-               f"matching error {s['matching_errors']['Ac']:.1e}")
+               f"R_c recovered from Q_c within {s['matching_errors']['Rc']:.1e} of "
+               f"{d.alpha:g} I, matching (A_c) round-off {s['matching_errors']['Ac']:.1e}")
     names = ", ".join(Path(p).name for p in files.values())
     typer.echo(f"wrote {Path(files['npz']).parent}/ ({names}) in "
                f"{time.perf_counter() - t0:.2f} s")
@@ -227,7 +228,7 @@ def verify_cmd(
         typer.echo(f"  wrote {stem}.{{{','.join(sorted(files))}}}")
         status = max(status, r.exit_status)
     if swept:
-        rs = V.sweep(dm, swept, baseline=baseline)
+        rs = V.sweep(dm, swept, baseline=baseline, method=method, band=bnd)
         files = V.write_sweep(rs, out, plot=not no_plot)
         bad = [r.n_c for r in rs if not r.stable]
         typer.echo(f"sweep n = {swept[0]}..{swept[-1]} ({len(rs)} sizes): SPR-PH "

@@ -254,10 +254,12 @@ def load_config(path, overrides=()) -> dict:
     return resolve(raw, base_dir=Path(path).resolve().parent)
 
 
-def resolve(raw: dict, base_dir=None) -> dict:
+def resolve(raw: dict, base_dir=None, check_files: bool = True) -> dict:
     """Validate ``raw`` and return the resolved configuration (defaults filled in).
 
     ``base_dir`` resolves relative file paths (design.K) against the config's folder.
+    ``check_files=False`` skips the existence check of design.K: the config of a
+    written design, whose K is stored in design.npz, stays loadable after K.npy moves.
     """
     if not isinstance(raw, dict):
         raise ConfigError("config", "a mapping", _type_name(raw))
@@ -270,7 +272,7 @@ def resolve(raw: dict, base_dir=None) -> dict:
         raise ConfigError("name", "a string", f"{_type_name(cfg['name'])} {cfg['name']!r}")
     cfg["plant"] = _resolve_plant(raw.get("plant", {}))
     nc = cfg["plant"]["n_c"]
-    cfg["design"] = _resolve_design(raw.get("design", {}), nc, base_dir)
+    cfg["design"] = _resolve_design(raw.get("design", {}), nc, base_dir, check_files)
     cfg["verify"] = _resolve_verify(raw.get("verify", {}), cfg["plant"], nc)
     cfg["simulate"] = _resolve_simulate(raw.get("simulate", {}), cfg["plant"])
     return cfg
@@ -396,7 +398,7 @@ def _resolve_general(raw, d):
     d["variables"], d["kinds"], d["L"] = list(vars_), list(kinds), list(L)
 
 
-def _resolve_design(raw, nc, base_dir):
+def _resolve_design(raw, nc, base_dir, check_files=True):
     if not isinstance(raw, dict):
         raise ConfigError("design", "a mapping", _type_name(raw))
     _check_keys(raw, list(DEFAULTS["design"]), "design")
@@ -422,7 +424,7 @@ def _resolve_design(raw, nc, base_dir):
         p = Path(d["K"])
         if not p.is_absolute() and base_dir is not None:
             p = Path(base_dir) / p
-        if not p.exists():
+        if check_files and not p.exists():
             raise ConfigError("design.K", "an existing .npy or .npz file", f"no file {str(p)!r}")
         d["K"] = str(p)
     rc = d["R_c"]
@@ -453,7 +455,14 @@ def _resolve_design(raw, nc, base_dir):
     if cc is not None and cc is not False and cc not in METHODS:
         raise ConfigError("design.riccati.cross_check", f"null (automatic), false or one of "
                           f"{list(METHODS)}", repr(cc))
-    _number(ric["rtol"], "design.riccati.rtol", positive=True)
+    if cc is not None and cc is not False and cc == ric["method"]:
+        raise ConfigError("design.riccati.cross_check", "a method other than "
+                          f"design.riccati.method ({ric['method']!r}), null or false",
+                          repr(cc))
+    rt = _number(ric["rtol"], "design.riccati.rtol", positive=True)
+    if rt > 1e-8:
+        raise ConfigError("design.riccati.rtol", "a relative residual bound <= 1e-8 (the "
+                          "largest the design accepts)", repr(rt))
     return d
 
 

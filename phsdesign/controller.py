@@ -55,6 +55,11 @@ def build_controller(A, B, C, K, Qc) -> SPRController:
 def matching_errors(ctrl: SPRController, A, B, C, K, Rc_target) -> dict:
     """Relative errors of (MatchingConditions) and of the structure of the controller.
 
+    ``Ac``, ``BcQc_K`` and ``Jc_skew`` hold by the algebra of eq. (JcBcL) for any
+    invertible Q_c: they check the arithmetic (round-off), not the Riccati solution.
+    ``Rc`` is the one that tests Q_c: the R_c recovered by eq. (Rc) equals the chosen
+    R_c only when Q_c solves (AREFinal).
+
     - ``Ac``: ||(J_c - R_c) Q_c - (A - BK - LC)|| / ||A - BK - LC||
     - ``BcQc_K``: ||B_c^T Q_c - K|| / ||K||
     - ``Jc_skew``: ||J_c + J_c^T|| / ||J_c||

@@ -266,7 +266,6 @@ def displacement_operators(P: PHSystem) -> dict:
         return {"w": W}
     Phi = np.zeros((N + 2, n))
     Phi[:, P.block(2)] = S
-    W = np.zeros((N + 2, n))
     # w at the nodes: integral of z1 + phi, phi averaged over each cell (trapezoid)
     Z1 = np.zeros((N + 2, n))
     Z1[:, P.block(0)] = S

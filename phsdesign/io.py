@@ -108,6 +108,14 @@ def save_figure(fig, path, dpi: int = 130) -> Path:
     return atomic_write_bytes(path, buf.getvalue())
 
 
+def save_config_beside(out, cfg: dict):
+    """The resolved config next to results written outside the design's own folder
+    (a folder holding design.npz already has the design's config.yaml)."""
+    out = Path(out)
+    if not (out / "design.npz").exists():
+        save_config(out / "config.yaml", cfg)
+
+
 def save_config(path, cfg: dict) -> Path:
     from .config import dump_yaml
 
@@ -203,7 +211,7 @@ def load_design_files(design=None) -> tuple[Path, dict, dict]:
     from .config import read_yaml, resolve
 
     p = resolve_design_path(design)
-    cfg = resolve(read_yaml(p / "config.yaml"))
+    cfg = resolve(read_yaml(p / "config.yaml"), check_files=False)
     try:
         with np.load(p / "design.npz", allow_pickle=False) as z:
             arrays = {k: z[k] for k in z.files}

@@ -30,6 +30,10 @@ NOISE_FACTOR = 100.0
 #: Eigenvalues with |Re| above this fraction of ||H_M||_F are off the axis whatever their
 #: condition number (kappa would have to exceed 1e10); only the others need eigenvectors.
 CANDIDATE_RTOL = 1e-6
+#: Largest accepted relative error of the R_c recovered from Q_c (eq. Rc) against the
+#: chosen alpha I. It is about cond(Q_c) x the Riccati residual: 1e-9 after Newton
+#: refinement on the paper's designs (cond 5e5), 5e-7 without it.
+RC_RECOVERY_RTOL = 1e-5
 #: Cross-check by a second Riccati method up to this size (issue: n_c <= 400).
 CROSS_CHECK_MAX_N = 400
 CROSS_CHECK_RTOL = 1e-8
@@ -278,6 +282,11 @@ def _design(cfg, n_c, plant) -> Design:
     A, B, C = P.A, P.B, P.C
     t["discretize"] = time.perf_counter() - t0
 
+    if cfg["design"]["K"] is None:
+        t0 = time.perf_counter()
+        import control  # noqa: F401  (about 0.8 s on a cold start: not the LQR's cost)
+
+        t["import_control"] = time.perf_counter() - t0
     t0 = time.perf_counter()
     K = state_feedback(cfg, P)
     A_K = A - B @ K
@@ -349,6 +358,11 @@ def _design(cfg, n_c, plant) -> Design:
     kyp = kyp_certificate(ctrl)
     A_L = A - ctrl.L @ C
     abs_AL = check_hurwitz(A_L, "A - L C", "Prop:Main (A - LC Hurwitz)")
+    if not match["Rc"] <= RC_RECOVERY_RTOL:
+        raise SolverError(
+            f"the R_c recovered from Q_c by eq. (Rc) differs from the chosen {alpha:g} I by "
+            f"{match['Rc']:.2e} (relative), above {RC_RECOVERY_RTOL:.0e}: Q_c does not solve "
+            f"(AREFinal) accurately enough (cond(Q_c) = {ric.cond:.2e})")
     if not match["Rc_min_eig"] > 0:
         raise AssumptionError(f"recovered R_c is not positive definite (min eig "
                               f"{match['Rc_min_eig']:.3e})")

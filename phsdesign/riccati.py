@@ -52,16 +52,6 @@ def hamiltonian(A_K: np.ndarray, Rc: np.ndarray, C_K: np.ndarray) -> np.ndarray:
     return np.block([[A_K, 2.0 * Rc], [-C_K, -A_K.T]])
 
 
-def imaginary_axis_distance(H: np.ndarray) -> tuple[float, float]:
-    """min |Re lambda(H)| and the same relative to ||H||_2-ish (Frobenius bound).
-
-    Returns ``(distance, relative_distance)``.
-    """
-    ev = np.linalg.eigvals(H)
-    d = float(np.min(np.abs(ev.real)))
-    return d, d / max(np.linalg.norm(H, 1), 1e-300)
-
-
 def are_residual(Qc, A_K, Rc, C_K) -> float:
     """||A_K^T Q_c + Q_c A_K + 2 Q_c R_c Q_c + C_K||_F divided by the sum of the
     norms of its four terms (a scale-free measure; 1e-16 is round-off)."""

@@ -731,6 +731,7 @@ def write_simulation(sims, out, cfg: dict, plot: bool = True, extra: dict | None
     out = Path(out)
     stem = output_stem(s0.scenario)
     files = {"npz": io.save_npz(out / f"{stem}.npz", s0.arrays())}
+    io.save_config_beside(out, cfg)
     timings = dict(s0.timings)
     if plot:
         from . import plots

@@ -20,12 +20,10 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
-import yaml
-
 from . import config as config_mod
 from .errors import AssumptionError, ConfigError, SolverError
 
-SWEEP_FILE_KEYS = ("config", "grid", "verify_nc", "name", "jobs")
+SWEEP_FILE_KEYS = ("config", "grid", "verify_nc", "name")
 CSV_FIELDS = ("status", "reason", "alpha", "riccati_residual", "min_eig_Qc", "abscissa_A_BK",
               "abscissa_A_LC", "observer_decay_rate", "verify_nc", "verdict", "stable",
               "closed_loop_max_real", "noise_floor", "margin", "wall_time_s", "config_hash")
@@ -63,7 +61,7 @@ def parse_grid(items) -> dict:
             v = v.strip()
             if not v:
                 raise ConfigError(f"--grid {key}", "a comma-separated list of values", raw)
-            vals.append(yaml.safe_load(v))
+            vals.append(config_mod.safe_load(v))
         if key in grid:
             raise ConfigError(f"--grid {key}", "each key once", "a repeated key")
         grid[key] = vals
@@ -138,8 +136,11 @@ def run_point(config_path: str, overrides: dict, verify_nc, points_dir: str,
 
         try:
             old = json.loads(target.read_text())
-            old["skipped"] = True
-            return old
+            # an unexpected error may be transient (memory, a killed worker): redo it;
+            # a failed assumption or an invalid point is a result and is kept
+            if old.get("status") != "error":
+                old["skipped"] = True
+                return old
         except (OSError, ValueError):
             pass  # unreadable: redo the point
     row["config_hash"] = h
@@ -303,6 +304,7 @@ def write_outputs(res: SweepResult, out: Path):
                "wall_time_s": res.wall_time_s, "versions": io.package_versions(),
                "points": res.rows}
     io.save_json(out / "sweep.json", summary)
+    io.save_config(out / "config.yaml", config_mod.load_config(res.spec.config))
     if len([k for k in keys if len(res.spec.grid[k]) > 1]) >= 1:
         from . import plots
 

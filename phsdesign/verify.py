@@ -954,15 +954,15 @@ def parse_sweep(text: str) -> list[int]:
     return list(range(vals[0], vals[1] + 1, vals[2]))
 
 
-def sweep(design, sizes, baseline: str | None = None, method: str = "dense",
-          progress=None) -> list[VerifyResult]:
+def sweep(design, sizes, baseline: str | None = None, method: str = "auto",
+          band: tuple | None = None, progress=None) -> list[VerifyResult]:
     """:func:`verify` for each refined size (the design is loaded once)."""
     dm = design if isinstance(design, DesignModel) else design_model(design)
     for n in sizes:
         check_size(dm.config, n, key="--sweep")
     out = []
     for n in sizes:
-        out.append(verify(dm, n, baseline=baseline, method=method))
+        out.append(verify(dm, n, baseline=baseline, method=method, band=band))
         if progress is not None:
             progress(out[-1])
     return out
@@ -1014,6 +1014,7 @@ def write_result(res: VerifyResult, out=None, plot: bool = True) -> dict:
         raise ConfigError("--out", "an output folder (the design has no folder)", "nothing")
     stem = f"verify_nc{res.n_c}"
     files = {"npz": io.save_npz(out / f"{stem}.npz", res.arrays())}
+    io.save_config_beside(out, res.config)
     timings = dict(res.timings)
     if plot:
         from . import plots
@@ -1035,6 +1036,7 @@ def write_sweep(results, out=None, plot: bool = True) -> dict:
     if out is None:
         raise ConfigError("--out", "an output folder (the design has no folder)", "nothing")
     files = {"npz": io.save_npz(out / "verify_sweep.npz", sweep_arrays(results))}
+    io.save_config_beside(out, r0.config)
     timings = {"verify": float(sum(sum(r.timings.values()) for r in results))}
     if plot:
         from . import plots

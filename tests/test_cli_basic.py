@@ -40,8 +40,7 @@ def test_version(runner):
 def test_console_script():
     """`pip install` puts a `phsdesign` entry point next to the interpreter."""
     exe = Path(sys.executable).parent / "phsdesign"
-    if not exe.exists():
-        pytest.skip("phsdesign is not installed as a script in this environment")
+    assert exe.exists(), "make test installs the package with its entry point"
     out = subprocess.run([str(exe), "--version"], capture_output=True, text=True, timeout=60,
                          check=False)
     assert out.returncode == 0

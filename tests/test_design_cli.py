@@ -268,3 +268,28 @@ def test_user_K_destabilizing_sign(lqr_design, tmp_path):
     res = run(BEAM, "--out", tmp_path / "o", "--set", f"design.K={tmp_path / 'K.npy'}")
     assert res.exit_code == 3
     assert "A_BK" in res.stderr
+
+
+def test_design_with_user_K_loads_after_K_file_moves(lqr_design, tmp_path):
+    """K is stored in design.npz: the design stays verifiable when K.npy is gone."""
+    from phsdesign import verify as V
+
+    _, z = lqr_design
+    np.save(tmp_path / "K.npy", z["K"])
+    out = tmp_path / "userK"
+    res = run(BEAM, "--out", out, "--no-plot", "--set", f"design.K={tmp_path / 'K.npy'}")
+    assert res.exit_code == 0, res.stderr
+    (tmp_path / "K.npy").unlink()
+    r = V.verify(out, 80)
+    assert np.array_equal(V.design_model(out).K, z["K"])
+    assert r.verdict.startswith("stable")
+
+
+@pytest.mark.parametrize("override, key", [
+    ("design.riccati.cross_check=schur", "design.riccati.cross_check"),  # = method
+    ("design.riccati.rtol=1e-6", "design.riccati.rtol"),  # above the contract's 1e-8
+])
+def test_riccati_acceptance_cannot_be_loosened(override, key, tmp_path):
+    res = run(BEAM, "--out", tmp_path / "o", "--no-plot", "--set", override)
+    assert res.exit_code == 2
+    assert key in res.stderr and "Traceback" not in res.stderr

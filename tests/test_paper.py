@@ -48,8 +48,10 @@ def test_summary_matches_an_independent_run(paper_out):
     text = (out / "summary.md").read_text()
     for key, col in (("design1", 2), ("design2", 4)):
         cfg = phsdesign.load_config(ROOT / "configs" / PAPER[key]["config"])
-        # an independent route: the scipy solver instead of the summary's Lanzon
+        # an independent route: the Schur method (the config's default) instead of the
+        # summary's Lanzon recursion
         d = phsdesign.design(cfg)
+        assert d.riccati.method == "schur"
         row = _row(text, "min eig(Q_c)")
         assert float(row[col]) == pytest.approx(d.riccati.min_eig, rel=1e-3)
         row = _row(text, "max Re lambda(A - LC)")

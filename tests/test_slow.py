@@ -23,7 +23,7 @@ def test_design_320_auto_alpha_is_admissible_and_stable_on_800():
     C_K = -(d.K.T @ P.C + P.C.T @ d.K)
     assert check_rc(A_K, C_K, d.alpha).admissible
     assert np.linalg.eigvalsh(d.controller.Qc)[0] > 0
-    assert d.diagnostics["matching_errors"]["Ac"] < 1e-12
+    assert d.diagnostics["matching_errors"]["Rc"] < 1e-6  # Q_c solves (AREFinal)
     r = V.verify(d, 800)
     assert r.stable and r.spr.certificate["holds"]
 

@@ -148,3 +148,23 @@ def test_dask_executor_matches_process(tmp_path):
         assert ra["params"] == rb["params"]
         for k in keys:
             assert ra.get(k) == rb.get(k), k
+
+
+def test_grid_values_read_as_yaml_1_2_numbers():
+    grid = sweep_mod.parse_grid(["design.R_c=1e-1,2.0e-1,auto", "plant.n_c=40,80"])
+    assert grid == {"design.R_c": [0.1, 0.2, "auto"], "plant.n_c": [40, 80]}
+
+
+def test_results_outside_the_design_folder_get_its_config(tmp_path):
+    """verify --out elsewhere writes the resolved config next to its results."""
+    from phsdesign import io
+    from phsdesign import verify as V
+
+    base = tmp_path / "b.yaml"
+    base.write_text(BEAM.read_text().replace("n_c: 80", f"n_c: {NC}"))
+    cfg = phsdesign.load_config(base)
+    d = phsdesign.design(cfg)
+    io.write_design(d, tmp_path / "d", plot=False, update_latest=False)
+    V.write_result(V.verify(tmp_path / "d", 24), tmp_path / "v", plot=False)
+    assert phsdesign.load_config(tmp_path / "v" / "config.yaml") == phsdesign.load_config(
+        tmp_path / "d" / "config.yaml")
