@@ -95,3 +95,21 @@ def kyp_certificate(ctrl: SPRController) -> dict:
     rel = float(np.linalg.norm(res) / scale)
     eps = float(sla.eigh(0.5 * (QRQ2 + QRQ2.T), Qc, eigvals_only=True)[0])
     return {"residual": rel, "epsilon": eps, "spr": bool(eps > 0 and rel < 1e-8)}
+
+
+def augmented_system(A_h, B_h, C_h, K, L, Ac, B):
+    """A_cl and B_cl of paper eq. (AugmentedSys), with a plant (A_h, B_h, C_h) that may be
+    the design model or a refined one (same ports):
+
+        d/dt [x_h; x_hat] = [[A_h, -B_h K], [L C_h, A_c]] [x_h; x_hat] + [B_h; B] r.
+
+    A sparse A_h gives a CSR A_cl (the coupling blocks have rank <= m).
+    """
+    import scipy.sparse as sps
+
+    Bcl = np.vstack([B_h, B])
+    if sps.issparse(A_h):
+        Acl = sps.bmat([[A_h, sps.csr_matrix(-B_h @ K)],
+                        [sps.csr_matrix(L @ C_h), sps.csr_matrix(Ac)]], format="csr")
+        return Acl, Bcl
+    return np.block([[A_h, -B_h @ K], [L @ C_h, Ac]]), Bcl

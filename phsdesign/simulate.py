@@ -255,10 +255,9 @@ def closed_loop(plant: PHSystem, ctrl: ObserverController) -> tuple[np.ndarray, 
     if plant.m != ctrl.model.m or tuple(plant.input_names) != tuple(ctrl.model.input_names):
         raise ConfigError("simulate", f"a plant with the design's inputs "
                           f"{list(ctrl.model.input_names)}", f"{list(plant.input_names)}")
-    A_h, B_h, C_h = plant.A, plant.B, plant.C
-    A_cl = np.block([[A_h, -B_h @ ctrl.K], [ctrl.L @ C_h, ctrl.Ac]])
-    B_cl = np.vstack([B_h, ctrl.model.B])
-    return A_cl, B_cl
+    from .controller import augmented_system
+
+    return augmented_system(plant.A, plant.B, plant.C, ctrl.K, ctrl.L, ctrl.Ac, ctrl.model.B)
 
 
 def exact_discretization(A: np.ndarray, B: np.ndarray, dt: float):

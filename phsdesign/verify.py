@@ -262,15 +262,12 @@ def closed_loop(Ph: RefinedPlant, K, L, Ac, B):
 
         d/dt [x_h; x_hat] = [[A_h, -B_h K], [L C_h, A_c]] [x_h; x_hat] + [B_h; B] r.
 
-    Dense arrays, or CSR matrices for a sparse plant (the coupling blocks have rank <= m).
+    Dense arrays, or CSR matrices for a sparse plant
+    (:func:`phsdesign.controller.augmented_system`).
     """
-    Ah, Bh, Ch = Ph.A, Ph.B, Ph.C
-    Bcl = np.vstack([Bh, B])
-    if Ph.sparse:
-        Acl = sp.bmat([[Ah, sp.csr_matrix(-Bh @ K)], [sp.csr_matrix(L @ Ch),
-                                                       sp.csr_matrix(Ac)]], format="csr")
-        return Acl, Bcl
-    return np.block([[Ah, -Bh @ K], [L @ Ch, Ac]]), Bcl
+    from .controller import augmented_system
+
+    return augmented_system(Ph.A, Ph.B, Ph.C, K, L, Ac, B)
 
 
 # ------------------------------------------------------------------ certificate
