@@ -85,7 +85,10 @@ def test_shipped_config_outputs(config, tmp_path):
     assert s["n_c"] == n and s["n_inputs"] == m
     assert s["weights"]["Q_LQR"] == cfg["design"]["lqr"]["Q"]
     assert s["weights"]["R_LQR"] == cfg["design"]["lqr"]["R"]
-    assert s["alpha"] == cfg["design"]["R_c"]
+    if cfg["design"]["R_c"] == "auto":
+        assert 0 < s["alpha"] < s["admissible_alpha_below"]
+    else:
+        assert s["alpha"] == cfg["design"]["R_c"]
     r = s["riccati"]
     assert r["method"] == "schur"
     assert 0 <= r["relative_residual"] < 1e-8 and r["iterations"] >= 1
