@@ -208,13 +208,19 @@ def lqr_design(tmp_path_factory):
     return out, load_npz(out / "design.npz")
 
 
-def test_user_K_same_as_lqr(lqr_design, tmp_path):
-    """The LQR K saved to a .npy file and given as design.K reproduces the design."""
-    _, z = lqr_design
-    np.save(tmp_path / "K.npy", z["K"])
+def _design_with_user_K(K, tmp_path):
+    """Save K to tmp_path/K.npy and design with design.K pointing at it."""
+    np.save(tmp_path / "K.npy", K)
     out = tmp_path / "userK"
     res = run(BEAM, "--out", out, "--no-plot", "--set", f"design.K={tmp_path / 'K.npy'}")
     assert res.exit_code == 0, res.stderr
+    return out
+
+
+def test_user_K_same_as_lqr(lqr_design, tmp_path):
+    """The LQR K saved to a .npy file and given as design.K reproduces the design."""
+    _, z = lqr_design
+    out = _design_with_user_K(z["K"], tmp_path)
     z2 = load_npz(out / "design.npz")
     assert np.array_equal(z2["K"], z["K"])
     for k in ("Qc", "Jc", "Rc", "Bc", "L", "Ac"):
@@ -278,10 +284,7 @@ def test_design_with_user_K_loads_after_K_file_moves(lqr_design, tmp_path):
     from phsdesign import verify as V
 
     _, z = lqr_design
-    np.save(tmp_path / "K.npy", z["K"])
-    out = tmp_path / "userK"
-    res = run(BEAM, "--out", out, "--no-plot", "--set", f"design.K={tmp_path / 'K.npy'}")
-    assert res.exit_code == 0, res.stderr
+    out = _design_with_user_K(z["K"], tmp_path)
     (tmp_path / "K.npy").unlink()
     r = V.verify(out, 80)
     assert np.array_equal(V.design_model(out).K, z["K"])
