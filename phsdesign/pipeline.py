@@ -80,7 +80,7 @@ def check_rc(A_K, C_K, alpha: float) -> RcCheck:
                    relative_distance=d / nH, noise_ratio=ratio, n_rhp=n_rhp)
 
 
-def admissible(A_K, C_K, alpha: float) -> bool:
+def admissible(A_K, C_K, alpha: float, fast: bool = False) -> bool:
     """alpha is admissible: Assump:Rc holds AND the anti-stable solution is Q_c > 0.
 
     Measured on the beam (n_c = 320, alpha = 0.05; n_c = 160, alpha in (0.226, 0.2395)):
@@ -90,20 +90,26 @@ def admissible(A_K, C_K, alpha: float) -> bool:
     solution is the maximal one (for X = -Q_c, (AREFinal) is a standard Riccati equation
     whose solutions all lie above its anti-stabilizing one), so then no solution Q_c > 0
     exists. The eigenvalue test alone is therefore not enough to bracket alpha.
-    """
-    if not check_rc(A_K, C_K, alpha).admissible:
-        return False
-    from .riccati import _schur
 
+    ``fast=True`` skips the eigenvalue test (whose condition numbers need the
+    eigenvectors of H_M, the costly part) and keeps the Schur route's own checks: n
+    eigenvalues in the right half-plane, Q_c > 0 and a small residual. It is implied by
+    the full test, so a ``fast`` rejection is a rejection.
+    """
+    if not fast and not check_rc(A_K, C_K, alpha).admissible:
+        return False
+    from .riccati import _schur, are_residual
+
+    Rc = alpha * np.eye(A_K.shape[0])
     try:
-        Qc, _ = _schur(A_K, alpha * np.eye(A_K.shape[0]), C_K)
+        Qc, _ = _schur(A_K, Rc, C_K)
     except (AssumptionError, np.linalg.LinAlgError):
         return False
     try:
         sla.cho_factor(Qc)
     except np.linalg.LinAlgError:
         return False
-    return True
+    return bool(are_residual(Qc, A_K, Rc, C_K) < 1e-6)
 
 
 def admissible_alpha_bound(A_K, C_K, start: float = 1.0, rel: float = 5e-3,
@@ -119,15 +125,24 @@ def admissible_alpha_bound(A_K, C_K, start: float = 1.0, rel: float = 5e-3,
     hi/lo < 1 + rel. The admissible set is assumed to be an interval (0, alpha*); only
     the bracket's ends are certified. Returns (lo, hi) with lo admissible and hi not;
     hi = inf when no inadmissible alpha was found.
+
+    For ``spr`` the bisection runs on the fast test of :func:`admissible` and the final
+    ``lo`` is confirmed by the full one (3x faster at n_c = 320); should that fail, the
+    bisection is redone with the full test.
     """
     if criterion == "spr":
-        def ok(a):
-            return admissible(A_K, C_K, a)
-    elif criterion == "rc":
-        def ok(a):
-            return check_rc(A_K, C_K, a).admissible
-    else:
-        raise ValueError(f"unknown criterion {criterion!r}")
+        lo, hi = _bisect(lambda a: admissible(A_K, C_K, a, fast=True), start, rel,
+                         max_expand)
+        if lo == 0.0 or admissible(A_K, C_K, lo):
+            return lo, hi
+        return _bisect(lambda a: admissible(A_K, C_K, a), start, rel, max_expand)
+    if criterion == "rc":
+        return _bisect(lambda a: check_rc(A_K, C_K, a).admissible, start, rel, max_expand)
+    raise ValueError(f"unknown criterion {criterion!r}")
+
+
+def _bisect(ok, start, rel, max_expand) -> tuple[float, float]:
+    """Bracket the edge of {a : ok(a)} = (0, a*) in log scale (see admissible_alpha_bound)."""
     lo, hi = None, None
     a = float(start)
     if ok(a):
