@@ -284,6 +284,17 @@ def n_variables(plant: dict) -> int:
     return N_VARIABLES[plant["model"]]
 
 
+def check_state_size(value, nv: int, model: str, key: str, integral_float=False) -> int:
+    """A state dimension: a positive multiple of ``nv``, the number of state variables
+    of ``model`` (``integral_float`` also accepts 200.0). ConfigError naming ``key``."""
+    ok_type = isinstance(value, (int, np.integer)) or (
+        integral_float and isinstance(value, float) and float(value).is_integer())
+    if isinstance(value, bool) or not ok_type or value <= 0 or int(value) % nv:
+        raise ConfigError(key, f"a positive multiple of {nv} (the number of state "
+                          f"variables of model {model!r})", repr(value))
+    return int(value)
+
+
 def _resolve_plant(raw):
     if not isinstance(raw, dict):
         raise ConfigError("plant", "a mapping", _type_name(raw))
@@ -363,9 +374,7 @@ def _resolve_plant(raw):
     nc = d["n_c"]
     if nc is None:
         raise ConfigError("plant.n_c", f"a positive multiple of {nv}", "nothing")
-    if isinstance(nc, bool) or not isinstance(nc, int) or nc <= 0 or nc % nv:
-        raise ConfigError("plant.n_c", f"a positive multiple of {nv} (the number of state "
-                          f"variables of model {model!r})", repr(nc))
+    check_state_size(nc, nv, model, "plant.n_c")
     return d
 
 
@@ -489,8 +498,7 @@ def _resolve_verify(raw, plant, nc):
     nv = n_variables(plant)
     vals = d["n_c"] if isinstance(d["n_c"], list) else [d["n_c"]]
     for v in vals:
-        if isinstance(v, bool) or not isinstance(v, int) or v <= 0 or v % nv:
-            raise ConfigError("verify.n_c", f"a positive multiple of {nv}", repr(v))
+        check_state_size(v, nv, plant["model"], "verify.n_c")
     bl = d["baseline"]
     if not isinstance(bl, dict):
         raise ConfigError("verify.baseline", "a mapping {Q:, R:}", repr(bl))
@@ -547,8 +555,7 @@ def _resolve_simulate(raw, plant):
                               repr(r["port"]))
     pn = d["plant_n_c"]
     nv = n_variables(plant)
-    if isinstance(pn, bool) or not isinstance(pn, int) or pn <= 0 or pn % nv:
-        raise ConfigError("simulate.plant_n_c", f"a positive multiple of {nv}", repr(pn))
+    check_state_size(pn, nv, plant["model"], "simulate.plant_n_c")
     df = d["deformation"]
     if not isinstance(df, dict):
         raise ConfigError("simulate.deformation", "a mapping {t_end:, step_time:}", repr(df))
@@ -589,10 +596,8 @@ def build_plant(cfg: dict, n_c: int | None = None):
     plant = cfg["plant"]
     nv = n_variables(plant)
     n_c = plant["n_c"] if n_c is None else n_c
-    if isinstance(n_c, bool) or int(n_c) != n_c or n_c <= 0 or n_c % nv:
-        raise ConfigError("n_c", f"a positive multiple of {nv} (state variables of model "
-                          f"{plant['model']!r})", repr(n_c))
-    return discretize(build_pde(plant), int(n_c) // nv)
+    n_c = check_state_size(n_c, nv, plant["model"], "n_c", integral_float=True)
+    return discretize(build_pde(plant), n_c // nv)
 
 
 def dump_yaml(cfg: dict) -> str:

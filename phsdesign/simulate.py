@@ -56,6 +56,7 @@ import numpy as np
 import scipy.linalg as sla
 
 from . import discretize as dz
+from .config import check_state_size
 from .discretize import PHSystem
 from .errors import ConfigError
 from .threads import blas_threads
@@ -578,9 +579,7 @@ def settling_time(t, w, w_final, t_step, band=SETTLING_BAND):
 def refined_plant(ctrl: ObserverController, n_c: int) -> PHSystem:
     """P_o: the design model's PDE discretized with ``n_c`` states."""
     pde = ctrl.model.pde
-    if n_c % pde.n:
-        raise ConfigError("simulate.plant_n_c", f"a positive multiple of {pde.n} (state "
-                          f"variables of model {pde.name!r})", repr(n_c))
+    n_c = check_state_size(n_c, pde.n, pde.name, "simulate.plant_n_c")
     if n_c == ctrl.model.n:
         return ctrl.model
     return dz.discretize(pde, n_c // pde.n)

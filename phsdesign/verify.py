@@ -196,18 +196,10 @@ class RefinedPlant:
             else not np.any(self.R)
 
 
-def _n_variables(cfg) -> int:
-    return config_mod.n_variables(cfg["plant"])
-
-
 def check_size(cfg, n_c, key="n_c (--nc)") -> int:
     """A refined size must be a positive multiple of the number of state variables."""
-    nv = _n_variables(cfg)
-    if isinstance(n_c, bool) or not isinstance(n_c, (int, np.integer)) or n_c <= 0 \
-            or n_c % nv:
-        raise ConfigError(key, f"a positive multiple of {nv} (the state variables of model "
-                          f"{cfg['plant']['model']!r})", repr(n_c))
-    return int(n_c)
+    plant = cfg["plant"]
+    return config_mod.check_state_size(n_c, config_mod.n_variables(plant), plant["model"], key)
 
 
 def refined_plant(cfg, n_c: int, sparse: bool = False) -> RefinedPlant:
