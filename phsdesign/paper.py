@@ -202,13 +202,15 @@ def summary_markdown(rows, figs, out, fast, timings) -> str:
             "2 % settling time after the step [s]": _g(sp["settling_time_2pct"], ".3f"),
         }[what]
 
-    paper_vals = {
-        "n_c": ("80", "80"), "h [m]": ("0.0146", "0.0146"),
-        "Q_LQR": ("0.8 I", "0.8 I"), "R_LQR": ("10 I", "1.33 I"), "R_c": ("10 I", "4 I"),
-        "Riccati method": ("Lanzon et al. 2008", "Lanzon et al. 2008"),
-        f"verdict, n = {VERIFY_N}": ("stable (Fig. EigenvaluesAllAREDesign1 (b))",
-                                     "stable (Fig. EigenvaluesAllAREDesign2 (b))"),
-    }
+    def stated(key):
+        ps = PAPER[key]
+        return {"n_c": str(ps["n_c"]), "h [m]": f"{ps['h']:g}", "Q_LQR": f"{ps['Q_LQR']:g} I",
+                "R_LQR": f"{ps['R_LQR']:g} I", "R_c": f"{ps['R_c']:g} I",
+                "Riccati method": "Lanzon et al. 2008",
+                f"verdict, n = {VERIFY_N}":
+                    f"stable (Fig. EigenvaluesAllAREDesign{key[-1]} (b))"}
+
+    paper1, paper2 = stated("design1"), stated("design2")
     keys = ["n_c", "h [m]", "Q_LQR", "R_LQR", "R_c", "Riccati method",
             "relative residual (after Newton refinement)", "Newton refinement steps",
             "iterations", "cross-check (schur) difference", "min eig(Q_c)", "cond(Q_c)",
@@ -217,7 +219,7 @@ def summary_markdown(rows, figs, out, fast, timings) -> str:
             f"LQG baseline, n = {VERIFY_N}", "final tip displacement w(b, 0.4) [mm]",
             "2 % settling time after the step [s]"]
     for k in keys:
-        p1, p2 = paper_vals.get(k, ("not stated", "not stated"))
+        p1, p2 = paper1.get(k, "not stated"), paper2.get(k, "not stated")
         lines.append(f"| {k} | {p1} | {cell('design1', k)} | {p2} | {cell('design2', k)} |")
     w = rows["wave"]
     dw, vw = w["design"], w["verify"]
