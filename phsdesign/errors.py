@@ -7,6 +7,18 @@ no acceptable answer, exit 3) subclass RuntimeError.
 
 from __future__ import annotations
 
+#: Longest part of an error line: a found value is shortened to this many characters,
+#: so that an error stays one readable line whatever the input (issue 14: a 3 MB line).
+MAX_PART = 300
+
+
+def shorten(text, limit: int = MAX_PART) -> str:
+    """``text`` cut to ``limit`` characters, marking the cut."""
+    text = str(text)
+    if len(text) <= limit:
+        return text
+    return f"{text[:limit - 40]}... ({len(text)} characters)"
+
 
 class ConfigError(ValueError):
     """Bad input: names the key (or file), what was expected and what was found."""
@@ -15,6 +27,8 @@ class ConfigError(ValueError):
 
     def __init__(self, key: str, expected: str | None = None, found: str | None = None,
                  hint: str | None = None):
+        key = shorten(key, 200)
+        found = None if found is None else shorten(found)
         self.key, self.expected, self.found, self.hint = key, expected, found, hint
         if expected is None:
             msg = key

@@ -8,6 +8,7 @@ hash, the package versions and the timings.
 
 from __future__ import annotations
 
+import contextlib
 import io as _io
 import json
 import os
@@ -27,9 +28,51 @@ os.umask(_UMASK)
 PACKAGES = ("phsdesign", "numpy", "scipy", "control", "pyyaml", "typer", "matplotlib")
 
 
+_RECORDERS: list[list] = []
+
+
+@contextlib.contextmanager
+def record_writes():
+    """Collect the paths of every file this process writes in the block (the CLI's
+    ``--json`` lists them and prints the JSON summaries among them)."""
+    paths: list = []
+    _RECORDERS.append(paths)
+    try:
+        yield paths
+    finally:
+        _RECORDERS.remove(paths)
+
+
+def _record(path: Path):
+    for rec in _RECORDERS:
+        if path not in rec:
+            rec.append(path)
+
+
 def atomic_write_bytes(path, data: bytes) -> Path:
-    """Write ``data`` to ``path`` through a temporary file and an atomic rename."""
+    """Write ``data`` to ``path`` through a temporary file and an atomic rename.
+
+    Into a design folder that this process loaded, the file is written under the
+    folder's shared lock, and only if the folder is still the one loaded (a re-design
+    replaces it: results of the old design must not land beside the new one).
+    """
     path = Path(path)
+    key = str(path.parent.resolve())
+    if key in _LOADED:
+        with folder_lock(path.parent, exclusive=False):
+            try:
+                same = _identity(path.parent) == _LOADED[key]
+            except OSError:
+                same = False
+            if not same:
+                raise ConfigError(str(path.parent), "the design folder this command "
+                                  "loaded", "a folder replaced by a re-design meanwhile "
+                                  f"({path.name} not written)")
+            return _atomic_write(path, data)
+    return _atomic_write(path, data)
+
+
+def _atomic_write(path: Path, data: bytes) -> Path:
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
     try:
@@ -39,6 +82,7 @@ def atomic_write_bytes(path, data: bytes) -> Path:
             f.flush()
             os.fsync(f.fileno())
         os.replace(tmp, path)
+        _record(path)
     except BaseException:
         try:
             os.unlink(tmp)
@@ -209,18 +253,243 @@ def default_design_dir(cfg: dict) -> Path:
     return Path("results") / cfg["name"]
 
 
+# --------------------------------------------------------------------------- folders
+#: How long a writer waits for another process's lock on a folder before it fails.
+LOCK_WAIT_S = 10.0
+#: Identity (device, inode) of the design folders this process loaded: a result is
+#: not written into a folder that a re-design replaced meanwhile.
+_LOADED: dict[str, tuple] = {}
+
+
+def _identity(folder: Path):
+    st = os.stat(folder)
+    return (st.st_dev, st.st_ino)
+
+
+def _lock_path(out: Path, kind: str) -> Path:
+    # beside the folder, not in it: the folder itself is swapped by a re-design
+    return out.parent / f".{out.name}.{kind}"
+
+
+@contextlib.contextmanager
+def folder_lock(out, exclusive: bool, wait: float = LOCK_WAIT_S, kind: str = "swap"):
+    """An advisory lock (flock) on result folder ``out``. Two kinds: ``lock``, held
+    exclusively by a design for its whole run (a second design into the same folder
+    fails at once); ``swap``, held exclusively while a design swaps the folder in and
+    shared by a command adding a result to it (a few milliseconds each). Waits up to
+    ``wait`` s, then raises ConfigError naming the folder."""
+    import fcntl
+    import time
+
+    out = Path(out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fd = os.open(_lock_path(out, kind), os.O_RDWR | os.O_CREAT, 0o666 & ~_UMASK)
+    try:
+        t0 = time.monotonic()
+        while True:
+            try:
+                fcntl.flock(fd, (fcntl.LOCK_EX if exclusive else fcntl.LOCK_SH) | fcntl.LOCK_NB)
+                break
+            except BlockingIOError:
+                if time.monotonic() - t0 >= wait:
+                    try:
+                        who = os.pread(fd, 32, 0).decode(errors="replace").strip()
+                    except OSError:
+                        who = ""
+                    raise ConfigError(str(out), "a result folder no other phsdesign "
+                                      "process is writing", "a folder locked by another "
+                                      f"process{f' (pid {who})' if who.isdigit() else ''} "
+                                      f"for {wait:g} s") from None
+                time.sleep(0.05)
+        if exclusive:
+            os.ftruncate(fd, 0)
+            os.pwrite(fd, str(os.getpid()).encode(), 0)
+        yield
+    finally:
+        os.close(fd)  # releases the lock
+
+
+def _probe_writable(folder: Path, key: str):
+    """Create ``folder`` and a file in it now, before the work (ConfigError if not)."""
+    for anc in (folder, *folder.parents):
+        if anc.exists():
+            if not anc.is_dir():
+                raise ConfigError(key, "a folder path", f"{str(folder)!r}, where "
+                                  f"{str(anc)!r} is a file")
+            break
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(dir=folder, prefix=".probe.")
+        os.close(fd)
+        os.unlink(tmp)
+    except OSError as exc:
+        raise ConfigError(key, "a folder phsdesign can write", f"{str(folder)!r} "
+                          f"({exc.strerror or exc})") from None
+
+
+def check_output_dir(out, key: str = "--out") -> Path:
+    """The output folder of a command that adds results to it: creatable and
+    writable, checked before the work starts."""
+    out = Path(out)
+    _probe_writable(out, key)
+    return out
+
+
+#: Files whose presence marks a folder as phsdesign's own, which a re-design may replace.
+DESIGN_MARKERS = ("design.npz", "plant.npz", "controller.npz")
+
+
+def _renameat2_exchange(a: Path, b: Path) -> bool:
+    """Swap two paths atomically (Linux renameat2 RENAME_EXCHANGE); False where the
+    call or the file system does not support it."""
+    import ctypes
+    import errno
+
+    try:
+        fn = ctypes.CDLL(None, use_errno=True).renameat2
+    except (OSError, AttributeError):
+        return False
+    at_fdcwd, rename_exchange = -100, 2
+    if fn(at_fdcwd, os.fsencode(str(a)), at_fdcwd, os.fsencode(str(b)), rename_exchange) == 0:
+        return True
+    err = ctypes.get_errno()
+    if err in (errno.EINVAL, errno.ENOSYS, errno.ENOTSUP):
+        return False
+    raise OSError(err, os.strerror(err), str(b))
+
+
+class FolderTransaction:
+    """Write a result folder as one unit: every file goes into a staging folder beside
+    ``out``, which then replaces ``out`` in one atomic exchange (renameat2 on Linux;
+    elsewhere two renames). Readers see the old complete folder or the new one, never
+    a mix, also after SIGINT or SIGKILL. Results that other commands wrote into the
+    old folder (verify_*, simulation_*, ...) belonged to the old design and go with it.
+
+    Entering checks ``out`` (a folder path that is empty or phsdesign's own, and
+    writable: before the work) and takes the folder's exclusive lock; a second writer
+    fails at once, naming the folder. Leaving with an exception discards the staging
+    folder and keeps ``out`` as it was.
+    """
+
+    def __init__(self, out, key: str = "--out"):
+        self.out, self.key = Path(out), key
+        self.stage: Path | None = None
+        self._lock = None
+
+    def __enter__(self):
+        out = self.out
+        if out.exists() or out.is_symlink():
+            if not out.is_dir():
+                raise ConfigError(self.key, "a folder for the design", f"{str(out)!r} is a file")
+            entries = [e.name for e in out.iterdir()]
+            if entries and not any(m in entries for m in DESIGN_MARKERS):
+                raise ConfigError(self.key, "an empty folder or a phsdesign result folder "
+                                  "(a design replaces the whole folder)", f"{str(out)!r} "
+                                  f"holding other files ({sorted(entries)[0]!r}, ...)")
+        _probe_writable(out.parent, self.key)
+        self._lock = folder_lock(out, exclusive=True, wait=0.0, kind="lock")
+        self._lock.__enter__()
+        try:
+            for old in out.parent.glob(f".{out.name}.staging-*"):
+                _rmtree(old)  # left by a killed writer: we hold the lock, none is live
+            self.stage = Path(tempfile.mkdtemp(dir=out.parent, prefix=f".{out.name}.staging-"))
+            os.chmod(self.stage, 0o777 & ~_UMASK)
+        except BaseException:
+            self._lock.__exit__(None, None, None)
+            raise
+        return self
+
+    def __exit__(self, et, ev, tb):
+        try:
+            if et is None:
+                self._publish()
+            elif self.stage is not None:
+                _rmtree(self.stage)
+        finally:
+            self._lock.__exit__(None, None, None)
+        return False
+
+    def _publish(self):
+        with folder_lock(self.out, exclusive=True):
+            self._swap()
+
+    def _swap(self):
+        out, stage = self.out, self.stage
+        if out.exists():
+            if _renameat2_exchange(stage, out):
+                _rmtree(stage)  # now the old folder
+            else:
+                old = Path(tempfile.mkdtemp(dir=out.parent, prefix=f".{out.name}.old-"))
+                os.rename(out, old / "x")
+                os.rename(stage, out)
+                _rmtree(old)
+        else:
+            os.rename(stage, out)
+        try:
+            _LOADED[str(out.resolve())] = _identity(out)
+        except OSError:
+            pass
+        for rec in _RECORDERS:
+            rec[:] = [out / Path(p).relative_to(stage) if _under(p, stage) else p
+                      for p in rec]
+
+    def final(self, files: dict) -> dict:
+        """{kind: path in the staging folder} -> {kind: path once published}."""
+        return {k: self.out / Path(p).relative_to(self.stage) for k, p in files.items()}
+
+
+def _under(p, folder) -> bool:
+    try:
+        Path(p).relative_to(folder)
+        return True
+    except ValueError:
+        return False
+
+
+def _rmtree(p: Path):
+    import shutil
+
+    shutil.rmtree(p, ignore_errors=True)
+
+
 def write_design(d, out=None, mat: bool = False, plot: bool = True,
-                 update_latest: bool = True) -> dict:
-    """Write the design contract into ``out``; return {kind: path}.
+                 update_latest: bool = True, transaction: FolderTransaction | None = None
+                 ) -> dict:
+    """Write the design contract into ``out`` as one unit (:class:`FolderTransaction`)
+    and return {kind: path}.
 
     ``update_latest`` records ``out`` in ``results/.latest_design`` (relative to the
     working folder), the design that ``verify`` and ``simulate`` use without DESIGN.
+    ``transaction``: an open transaction on ``out`` (the CLI opens it before the design
+    work, so that a bad output folder fails first); the files go into its staging folder
+    and are published when it closes.
     """
+    out = Path(out) if out is not None else default_design_dir(d.config)
+    if transaction is None:
+        with FolderTransaction(out) as tx:
+            files = write_design(d, out, mat=mat, plot=plot, update_latest=False,
+                                 transaction=tx)
+        if update_latest:
+            record_latest(out)
+        return files
+    files = transaction.final(_write_design_files(d, transaction.stage, mat, plot))
+    if update_latest:
+        record_latest(out)  # the pointer names the final folder (published on close)
+    return files
+
+
+def record_latest(out):
+    try:
+        atomic_write_text(LATEST_POINTER, str(Path(out).resolve()) + "\n")
+    except OSError:
+        pass  # a read-only working folder, or a pointer that is a directory
+
+
+def _write_design_files(d, out: Path, mat: bool, plot: bool) -> dict:
     import time
 
     from .spec.config import config_hash
 
-    out = Path(out) if out is not None else default_design_dir(d.config)
     files = {}
     files["config"] = save_config(out / "config.yaml", d.config)
     arrays = d.arrays()
@@ -245,20 +514,31 @@ def write_design(d, out=None, mat: bool = False, plot: bool = True,
     summary["config_hash"] = config_hash(d.config)
     summary["versions"] = package_versions()
     files["json"] = save_json(out / "design.json", summary)
-    if update_latest:
-        try:
-            atomic_write_text(LATEST_POINTER, str(out.resolve()) + "\n")
-        except OSError:
-            pass  # a read-only working folder: the design itself was written
     return files
+
+
+MAX_POINTER_BYTES = 4096
 
 
 def latest_design() -> Path:
     """Folder of the most recent design written by ``phsdesign design`` (from cwd)."""
-    if not LATEST_POINTER.exists():
+    ptr = LATEST_POINTER
+    if not ptr.exists():
         raise ConfigError("DESIGN", "a design folder or design.npz (no design has been "
                           "written yet: run 'phsdesign design CONFIG' first)", "nothing")
-    return Path(LATEST_POINTER.read_text().strip())
+    if not ptr.is_file():
+        raise ConfigError(str(ptr), "a file naming the latest design (delete it and give "
+                          "DESIGN)", "a directory or device")
+    try:
+        with open(ptr, "rb") as f:
+            raw = f.read(MAX_POINTER_BYTES + 1)
+        text = raw.decode("utf-8").strip()
+    except (OSError, UnicodeDecodeError):
+        text = None
+    if not text or len(raw) > MAX_POINTER_BYTES or "\0" in text or "\n" in text:
+        raise ConfigError(str(ptr), "the path of a design folder, as 'phsdesign design' "
+                          "writes it (delete the file and give DESIGN)", "other content")
+    return Path(text)
 
 
 def resolve_design_path(design=None) -> Path:
@@ -281,13 +561,18 @@ def load_design_files(design=None) -> tuple[Path, dict, dict]:
     from .spec.config import read_yaml, resolve
 
     p = resolve_design_path(design)
-    cfg = resolve(read_yaml(p / "config.yaml"), check_files=False)
-    try:
-        with np.load(p / "design.npz", allow_pickle=False) as z:
-            arrays = {k: z[k] for k in z.files}
-    except Exception as exc:  # zipfile.BadZipFile, ValueError, OSError, EOFError
-        raise ConfigError(str(p / "design.npz"), "a readable design.npz",
-                          f"a corrupt file ({type(exc).__name__}: {exc})") from None
+    for _ in range(5):  # a re-design may swap the folder between the two reads
+        ident = _identity(p)
+        cfg = resolve(read_yaml(p / "config.yaml"), check_files=False)
+        try:
+            with np.load(p / "design.npz", allow_pickle=False) as z:
+                arrays = {k: z[k] for k in z.files}
+        except Exception as exc:  # zipfile.BadZipFile, ValueError, OSError, EOFError
+            raise ConfigError(str(p / "design.npz"), "a readable design.npz",
+                              f"a corrupt file ({type(exc).__name__}: {exc})") from None
+        if _identity(p) == ident:
+            break
+    _LOADED[str(p.resolve())] = ident
     return p, cfg, arrays
 
 

@@ -25,6 +25,7 @@ import numpy as np
 
 from ..controller import Controller
 from ..errors import AssumptionError, ConfigError, SolverError
+from ..limits import MAX_SIZES, check_count
 from ..numerics import FrequencyResponse
 from ..plant.discretize import PHSystem
 from ..synthesis.reduce import DEFAULT_METHOD, METHODS, Reduction, balred_anchor, reduce
@@ -184,6 +185,7 @@ def parse_orders(text: str) -> list[int]:
     if a is None or a < 1 or st < 1 or b < a:
         raise ConfigError("--sweep", "start:stop:step orders with 1 <= start <= stop, e.g. "
                           "2:40:2", repr(text))
+    check_count((b - a) // st + 1, MAX_SIZES, "--sweep", "orders")
     return list(range(a, b + 1, st))
 
 

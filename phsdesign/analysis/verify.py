@@ -66,6 +66,7 @@ import numpy as np
 from ..controller import Controller, check_ports
 from ..errors import ConfigError
 from ..files import ControllerSource, as_source
+from ..limits import MAX_SIZES, check_count
 from ..plant.discretize import PHSystem
 from ..spec import config as config_mod
 from .certificate import certificate, energy_max_real, power_balance
@@ -203,6 +204,19 @@ def pick_method(method: str, n_total: int, discrete: bool = False) -> str:
         raise ConfigError("method (--method)", f"'sparse' or 'auto' for more than "
                           f"{DENSE_HARD_MAX} closed-loop states", f"'dense' with {n_total}")
     return method
+
+
+def estimate(ctrl: Controller, sizes, method: str = "auto"):
+    """:class:`~phsdesign.limits.Estimate` of verifying ``ctrl`` on plants of ``sizes``
+    (the closed loops, dense or sparse as :func:`pick_method` picks them)."""
+    from .. import limits
+
+    total = None
+    for n in sizes:
+        N = int(n) + ctrl.n
+        e = limits.closed_loop(N, pick_method(method, N, ctrl.discrete) == "dense")
+        total = e if total is None else total + e
+    return total
 
 
 def verify_pair(plant: PHSystem, ctrl: Controller, method: str = "dense",
@@ -512,6 +526,7 @@ def parse_sweep(text: str) -> list[int]:
     if vals is None or len(vals) != 3 or vals[0] <= 0 or vals[2] <= 0 or vals[1] < vals[0]:
         raise ConfigError("--sweep", "start:stop:step with positive integers and "
                           "stop >= start (e.g. 80:400:4)", repr(text))
+    check_count((vals[1] - vals[0]) // vals[2] + 1, MAX_SIZES, "--sweep", "sizes")
     return list(range(vals[0], vals[1] + 1, vals[2]))
 
 

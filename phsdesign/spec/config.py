@@ -22,6 +22,7 @@ import numpy as np
 import yaml
 
 from ..errors import ConfigError
+from ..limits import MAX_SIZES
 from .expr import ExpressionError, compile_expression
 
 MODELS = ("timoshenko", "wave", "general")
@@ -85,6 +86,11 @@ DAMPING_KEYS = {
     "wave": {"kelvin_voigt": ("strain",), "viscous": ("momentum",)},
 }
 GENERAL_ONLY = ("variables", "kinds", "P1", "P0", "G0", "L")
+#: Sizes the discretization handles in floating point: a domain length and parameter
+#: values outside these ranges overflow h, 1/h or the energy matrix (issue 14: a
+#: domain [0, 1e-300] divided by zero). Rescale the units instead.
+MIN_LENGTH, MAX_LENGTH = 1e-9, 1e9
+MIN_PARAMETER, MAX_PARAMETER = 1e-30, 1e30
 
 
 # --------------------------------------------------------------------------- helpers
@@ -187,25 +193,108 @@ def weight_matrix(value, n, key, definite=False, allow_none=False):
 
 
 # --------------------------------------------------------------------------- loading
-class _SafeLoader(yaml.SafeLoader):
-    """yaml.SafeLoader (plain data only, no Python objects) that also reads ``1e-5`` and
-    ``3.4531e5`` as numbers.
+#: Limits of what a config may ask of the loader (issue 14: a 377-byte alias bomb
+#: expanded to a 16 MB design.json; /dev/zero was read until the OOM killer came).
+MAX_CONFIG_BYTES = 1 << 20
+MAX_CONFIG_VALUES = 100_000   # scalars and containers, aliases counted as expanded
+MAX_CONFIG_DEPTH = 32
+MAX_OVERRIDE_CHARS = 100_000
 
-    PyYAML follows YAML 1.1, whose floats need a dot and a signed exponent, so a plain
-    ``dt: 1e-5`` would arrive as the string '1e-5' and be rejected as "not a number".
-    YAML 1.2 (and every reader of the config) takes it as a float.
+_INT, _FLOAT, _BOOL = ("tag:yaml.org,2002:int", "tag:yaml.org,2002:float",
+                       "tag:yaml.org,2002:bool")
+
+
+class YAMLLimitError(yaml.YAMLError):
+    """A YAML document the loader refuses (duplicate key, too large, too deep)."""
+
+
+class _SafeLoader(yaml.SafeLoader):
+    """yaml.SafeLoader (plain data only, no Python objects) with the YAML 1.2 core
+    schema for numbers and booleans, and no duplicate keys.
+
+    PyYAML follows YAML 1.1: ``0120`` is an octal 80, ``1:20`` a base-60 80, ``yes`` a
+    boolean, and ``1e-5`` (no dot) a string. YAML 1.2, and every other reader of the
+    config, reads 120, the string '1:20', the string 'yes' and the float 1e-5. A key
+    given twice is an error naming both lines (YAML 1.1 keeps the last silently).
     """
 
+    def construct_mapping(self, node, deep=False):
+        seen = {}
+        for key_node, _ in node.value:
+            if key_node.tag == "tag:yaml.org,2002:merge":
+                continue
+            key = self.construct_object(key_node, deep=True)
+            try:
+                first = seen.setdefault(key, key_node.start_mark.line + 1)
+            except TypeError:  # an unhashable key: SafeConstructor names it
+                break
+            if first != key_node.start_mark.line + 1:
+                raise YAMLLimitError(f"duplicate key {str(key)[:80]!r} at lines {first} "
+                                     f"and {key_node.start_mark.line + 1}")
+        return super().construct_mapping(node, deep=deep)
 
+
+_SafeLoader.yaml_implicit_resolvers = {
+    ch: [(tag, rx) for tag, rx in res if tag not in (_INT, _FLOAT, _BOOL)]
+    for ch, res in yaml.SafeLoader.yaml_implicit_resolvers.items()}
+_SafeLoader.add_implicit_resolver(_BOOL, re.compile(r"^(?:true|True|TRUE|false|False|FALSE)$"),
+                                  list("tTfF"))
 _SafeLoader.add_implicit_resolver(
-    "tag:yaml.org,2002:float",
-    re.compile(r"^[-+]?[0-9][0-9_]*(?:\.[0-9_]*)?[eE][-+]?[0-9]+$"),
-    list("-+0123456789"))
+    _INT, re.compile(r"^(?:[-+]?[0-9]+|0o[0-7]+|0x[0-9a-fA-F]+)$"), list("-+0123456789"))
+_SafeLoader.add_implicit_resolver(
+    _FLOAT, re.compile(r"^(?:[-+]?(?:\.[0-9]+|[0-9]+(?:\.[0-9]*)?)(?:[eE][-+]?[0-9]+)?"
+                       r"|[-+]?\.(?:inf|Inf|INF)|\.(?:nan|NaN|NAN))$"),
+    list("-+0123456789."))
+
+
+def _construct_int(loader, node):
+    v = loader.construct_scalar(node)
+    if v.startswith("0o"):
+        return int(v[2:], 8)
+    if v.startswith("0x"):
+        return int(v[2:], 16)
+    return int(v, 10)  # 0120 is 120 (YAML 1.2: no octal without 0o)
+
+
+def _construct_bool(loader, node):
+    return loader.construct_scalar(node).lower() == "true"
+
+
+_SafeLoader.add_constructor(_INT, _construct_int)
+_SafeLoader.add_constructor(_BOOL, _construct_bool)
+
+
+def _check_size(data):
+    """Count the values of ``data`` as expanded (aliases too) and its depth; raise
+    YAMLLimitError past MAX_CONFIG_VALUES or MAX_CONFIG_DEPTH."""
+    count = 0
+    stack = [(data, 1)]
+    while stack:
+        v, depth = stack.pop()
+        count += 1
+        if count > MAX_CONFIG_VALUES:
+            raise YAMLLimitError(f"more than {MAX_CONFIG_VALUES} values (aliases "
+                                 "counted as expanded)")
+        if depth > MAX_CONFIG_DEPTH:
+            raise YAMLLimitError(f"nesting deeper than {MAX_CONFIG_DEPTH} levels")
+        if isinstance(v, dict):
+            stack.extend((x, depth + 1) for x in v.values())
+        elif isinstance(v, list):
+            stack.extend((x, depth + 1) for x in v)
 
 
 def safe_load(text):
-    """``yaml.safe_load`` with YAML 1.2 floats (see :class:`_SafeLoader`)."""
-    return yaml.load(text, Loader=_SafeLoader)  # a SafeLoader subclass: no code runs
+    """``yaml.safe_load`` with the YAML 1.2 core schema, no duplicate keys and the size
+    limits above (see :class:`_SafeLoader`). Raises yaml.YAMLError."""
+    if len(text) > MAX_CONFIG_BYTES:
+        raise YAMLLimitError(f"a document of {len(text)} characters (at most "
+                             f"{MAX_CONFIG_BYTES})")
+    try:
+        data = yaml.load(text, Loader=_SafeLoader)  # a SafeLoader subclass: no code runs
+    except RecursionError:
+        raise YAMLLimitError("nesting too deep for the parser") from None
+    _check_size(data)
+    return data
 
 
 def read_yaml(path) -> dict:
@@ -215,8 +304,20 @@ def read_yaml(path) -> dict:
         raise ConfigError(str(p), "an existing config file", "no such file")
     if p.is_dir():
         raise ConfigError(str(p), "a YAML file", "a directory")
+    if not p.is_file():
+        raise ConfigError(str(p), "a regular YAML file", "a device, pipe or socket")
     try:
-        data = safe_load(p.read_text())
+        with open(p, "rb") as f:
+            raw = f.read(MAX_CONFIG_BYTES + 1)
+    except OSError as exc:
+        raise ConfigError(str(p), "a readable file", exc.strerror or str(exc)) from None
+    if len(raw) > MAX_CONFIG_BYTES:
+        raise ConfigError(str(p), f"a config of at most {MAX_CONFIG_BYTES >> 10} KiB",
+                          "a larger file")
+    try:
+        data = safe_load(raw.decode("utf-8"))
+    except YAMLLimitError as exc:
+        raise ConfigError(str(p), "valid YAML within the limits", str(exc)) from None
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
         where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark else ""
@@ -236,8 +337,14 @@ def parse_override(text: str):
     if "=" not in text:
         raise ConfigError(f"override {text!r}", "KEY=VALUE with a dotted key", text)
     key, _, raw = text.partition("=")
+    if len(text) > MAX_OVERRIDE_CHARS:
+        raise ConfigError(f"override {text[:40]}...", f"at most {MAX_OVERRIDE_CHARS} "
+                          "characters", f"{len(text)}")
     try:
         val = safe_load(raw)
+    except YAMLLimitError as exc:
+        raise ConfigError(f"override {key.strip()}", "a YAML value within the limits",
+                          str(exc)) from None
     except yaml.YAMLError:
         val = raw
     return key.strip().split("."), val
@@ -287,15 +394,34 @@ def resolve(raw: dict, base_dir=None, check_files: bool = True) -> dict:
     for sect in ("plant", "design", "verify", "simulate"):
         if sect in raw and not isinstance(raw[sect], dict):
             raise ConfigError(sect, "a mapping", f"{_type_name(raw[sect])} {raw[sect]!r}")
-    cfg = {"name": raw.get("name") or "design"}
-    if not isinstance(cfg["name"], str):
-        raise ConfigError("name", "a string", f"{_type_name(cfg['name'])} {cfg['name']!r}")
+    cfg = {"name": check_name(raw.get("name") or "design")}
     cfg["plant"] = _resolve_plant(raw.get("plant", {}))
     nc = cfg["plant"]["n_c"]
     cfg["design"] = _resolve_design(raw.get("design", {}), nc, base_dir, check_files)
     cfg["verify"] = _resolve_verify(raw.get("verify", {}), cfg["plant"], nc)
     cfg["simulate"] = _resolve_simulate(raw.get("simulate", {}), cfg["plant"])
     return cfg
+
+
+MAX_NAME_CHARS = 64
+
+
+def check_name(name, key: str = "name") -> str:
+    """A result name: it names the folder results/<name>, so it is a name, not a path
+    (no separators, no leading dot, no control characters, at most MAX_NAME_CHARS)."""
+    if not isinstance(name, str):
+        raise ConfigError(key, "a string", f"{_type_name(name)} {name!r}")
+    bad = [c for c in name if c in '/\\:*?"<>|' or ord(c) < 32 or ord(c) == 127]
+    if bad:
+        raise ConfigError(key, "a name without path separators or special characters",
+                          f"{name!r} (contains {bad[0]!r})")
+    if name.startswith(".") or name != name.strip() or not name:
+        raise ConfigError(key, "a name that does not start with a dot or a space",
+                          repr(name))
+    if len(name) > MAX_NAME_CHARS:
+        raise ConfigError(key, f"a name of at most {MAX_NAME_CHARS} characters",
+                          f"{len(name)} characters")
+    return name
 
 
 def n_variables(plant: dict) -> int:
@@ -309,7 +435,14 @@ def check_state_size(value, nv: int, model: str, key: str, integral_float=False)
     of ``model`` (``integral_float`` also accepts 200.0). ConfigError naming ``key``."""
     ok_type = isinstance(value, (int, np.integer)) or (
         integral_float and isinstance(value, float) and float(value).is_integer())
-    if isinstance(value, bool) or not ok_type or value <= 0 or int(value) % nv:
+    if isinstance(value, bool) or not ok_type:
+        raise ConfigError(key, f"an integer (a positive multiple of {nv}, the number of "
+                          f"state variables of model {model!r})",
+                          f"{_type_name(value)} {value!r}"
+                          + (" (write it without a decimal point or exponent)"
+                             if isinstance(value, float) and float(value).is_integer()
+                             else ""))
+    if value <= 0 or int(value) % nv:
         raise ConfigError(key, f"a positive multiple of {nv} (the number of state "
                           f"variables of model {model!r})", repr(value))
     return int(value)
@@ -339,6 +472,12 @@ def _resolve_plant(raw):
     if not b > a:
         raise ConfigError("plant.domain", "a non-empty interval [a, b] with b > a",
                           f"[{a}, {b}]" + (" (reversed)" if b < a else " (empty)"))
+    length = b - a
+    if not (MIN_LENGTH <= length <= MAX_LENGTH
+            and length >= 1e-9 * max(abs(a), abs(b))):
+        raise ConfigError("plant.domain", f"a length b - a between {MIN_LENGTH:g} and "
+                          f"{MAX_LENGTH:g} (and at least 1e-9 times |a|, |b|)",
+                          f"[{a:g}, {b:g}], length {length:g}")
     d["domain"] = [a, b]
 
     if model == "general":
@@ -347,6 +486,11 @@ def _resolve_plant(raw):
     if not isinstance(params, dict):
         raise ConfigError("plant.parameters", "a mapping", _type_name(params))
     valid_params = list(MODEL_DEFAULTS[model]["parameters"])
+    if model == "general" and params and params != d["parameters"]:
+        # a resolved config repeats plant.L as parameters L1, L2, ...: that is fine
+        raise ConfigError("plant.parameters", "no parameters for model 'general' (its "
+                          "coefficients are plant.L, P1, P0 and G0)",
+                          f"keys {list(params)[:5]}")
     if model != "general":
         _check_keys(params, valid_params, "plant.parameters")
         d["parameters"] = {**MODEL_DEFAULTS[model]["parameters"], **params}
@@ -361,6 +505,11 @@ def _resolve_plant(raw):
             i = int(np.argmin(vals))
             raise ConfigError(f"plant.parameters.{k}", "a positive value everywhere on "
                               f"[{a}, {b}]", f"{vals[i]:.4g} at z = {zs[i]:.4g}")
+        if not (MIN_PARAMETER <= vals.min() and vals.max() <= MAX_PARAMETER):
+            i = int(np.argmin(vals) if vals.min() < MIN_PARAMETER else np.argmax(vals))
+            raise ConfigError(f"plant.parameters.{k}", f"values between {MIN_PARAMETER:g} "
+                              f"and {MAX_PARAMETER:g} (choose units in that range)",
+                              f"{vals[i]:.4g} at z = {zs[i]:.4g}")
         if isinstance(v, (int, float)):
             d["parameters"][k] = float(v)
 
@@ -474,17 +623,17 @@ def _resolve_design(raw, nc, base_dir, check_files=True):
         raise ConfigError("design.lqr", "a mapping {Q:, R:, N:}", repr(lqr))
     _check_keys(lqr, ["Q", "R", "N"], "design.lqr")
     weight_matrix(lqr["Q"], nc, "design.lqr.Q")
-    if d["K"] is None:
-        # R's size is known only once the plant is built (number of ports); a scalar
-        # or diagonal is checked there. Type errors are caught here.
-        _weight_type(lqr["R"], "design.lqr.R")
-        if lqr["N"] is not None:
-            # the column count (number of inputs) is checked once the plant is built
-            Nx = _weight_type(lqr["N"], "design.lqr.N")
-            if Nx.ndim != 2 or Nx.shape[0] != nc:
-                raise ConfigError("design.lqr.N", f"a {nc} x (number of inputs) matrix",
-                                  f"an array of shape {Nx.shape}")
-    else:
+    # R's size is known only once the plant is built (number of ports); a scalar or
+    # diagonal is checked there. Type errors are caught here, also when design.K is
+    # given (the weights are then unused, but a config holding them must be valid).
+    _weight_type(lqr["R"], "design.lqr.R", definite=True)
+    if lqr["N"] is not None:
+        # the column count (number of inputs) is checked once the plant is built
+        Nx = _weight_type(lqr["N"], "design.lqr.N")
+        if Nx.ndim != 2 or Nx.shape[0] != nc:
+            raise ConfigError("design.lqr.N", f"a {nc} x (number of inputs) matrix",
+                              f"an array of shape {Nx.shape}")
+    if d["K"] is not None:
         if not isinstance(d["K"], str):
             raise ConfigError("design.K", "a path to a .npy/.npz file", repr(d["K"]))
         p = Path(d["K"])
@@ -532,7 +681,7 @@ def _resolve_design(raw, nc, base_dir, check_files=True):
     return d
 
 
-def _weight_type(v, key):
+def _weight_type(v, key, definite=False):
     """Type check of a weight whose size is known only later: numbers, at most 2-D."""
     if v is None or isinstance(v, (bool, str, dict)):
         raise ConfigError(key, "a number, a diagonal list or a matrix",
@@ -544,6 +693,16 @@ def _weight_type(v, key):
     if M.ndim > 2:
         raise ConfigError(key, "a number, a diagonal list or a matrix",
                           f"an array of shape {M.shape}")
+    if not np.all(np.isfinite(M)):
+        raise ConfigError(key, "finite entries", "inf or nan")
+    if definite:
+        if M.ndim < 2 and not np.all(M > 0):
+            raise ConfigError(key, "positive entries (a positive definite weight)",
+                              repr(v))
+        if M.ndim == 2:
+            if M.shape[0] != M.shape[1]:
+                raise ConfigError(key, "a square matrix", f"shape {M.shape}")
+            weight_matrix(M, M.shape[0], key, definite=True)
     return M
 
 
@@ -554,6 +713,9 @@ def _resolve_verify(raw, plant, nc):
     d = _merge(DEFAULTS["verify"], raw)
     nv = n_variables(plant)
     vals = d["n_c"] if isinstance(d["n_c"], list) else [d["n_c"]]
+    if not vals or len(vals) > MAX_SIZES:
+        raise ConfigError("verify.n_c", f"a size or a list of 1 to {MAX_SIZES} sizes",
+                          f"a list of {len(vals)}")
     for v in vals:
         check_state_size(v, nv, plant["model"], "verify.n_c")
     bl = d["baseline"]
@@ -562,7 +724,7 @@ def _resolve_verify(raw, plant, nc):
     _check_keys(bl, ["Q", "R"], "verify.baseline")
     weight_matrix(bl["Q"], nc, "verify.baseline.Q", allow_none=True)
     if bl["R"] is not None:
-        _weight_type(bl["R"], "verify.baseline.R")
+        _weight_type(bl["R"], "verify.baseline.R", definite=True)
     return d
 
 

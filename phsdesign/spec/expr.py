@@ -25,13 +25,22 @@ _BINOPS = {ast.Add: operator.add, ast.Sub: operator.sub, ast.Mult: operator.mul,
 _UNOPS = {ast.USub: operator.neg, ast.UAdd: operator.pos}
 
 
+#: Limits: a parameter is a formula, not a program (issue 14: 100000 terms, or 990
+#: unary minuses, ran the parser out of stack).
+MAX_EXPRESSION_CHARS = 1000
+MAX_EXPRESSION_DEPTH = 50
+
+
 class ExpressionError(ValueError):
     pass
 
 
-def _check(node):
+def _check(node, depth=0):
+    if depth > MAX_EXPRESSION_DEPTH:
+        raise ExpressionError(f"nesting deeper than {MAX_EXPRESSION_DEPTH} levels")
+    depth += 1
     if isinstance(node, ast.Expression):
-        return _check(node.body)
+        return _check(node.body, depth)
     if isinstance(node, ast.Constant):
         if isinstance(node.value, bool) or not isinstance(node.value, (int, float)):
             raise ExpressionError(f"constant {node.value!r} is not a number")
@@ -47,13 +56,13 @@ def _check(node):
     if isinstance(node, ast.BinOp):
         if type(node.op) not in _BINOPS:
             raise ExpressionError(f"operator {type(node.op).__name__} not allowed")
-        _check(node.left)
-        _check(node.right)
+        _check(node.left, depth)
+        _check(node.right, depth)
         return
     if isinstance(node, ast.UnaryOp):
         if type(node.op) not in _UNOPS:
             raise ExpressionError(f"operator {type(node.op).__name__} not allowed")
-        _check(node.operand)
+        _check(node.operand, depth)
         return
     if isinstance(node, ast.Call):
         if not isinstance(node.func, ast.Name) or node.func.id not in FUNCTIONS:
@@ -69,7 +78,7 @@ def _check(node):
             raise ExpressionError(f"function {node.func.id!r} takes {nargs} argument"
                                   f"{'s' if nargs > 1 else ''}, found {len(node.args)}")
         for a in node.args:
-            _check(a)
+            _check(a, depth)
         return
     raise ExpressionError(f"{type(node).__name__} not allowed")
 
@@ -92,10 +101,16 @@ def _eval(node, z):
 
 def compile_expression(text: str):
     """Compile ``text`` into a function of an array ``z``. Raises ExpressionError."""
+    text = str(text).strip()
+    if len(text) > MAX_EXPRESSION_CHARS:
+        raise ExpressionError(f"an expression of {len(text)} characters (at most "
+                              f"{MAX_EXPRESSION_CHARS})")
     try:
-        tree = ast.parse(str(text).strip(), mode="eval")
+        tree = ast.parse(text, mode="eval")
     except SyntaxError as exc:
         raise ExpressionError(f"syntax error in {text!r}: {exc.msg}") from None
+    except (RecursionError, MemoryError):
+        raise ExpressionError(f"nesting too deep for the parser in {text[:40]!r}...") from None
     _check(tree)
 
     def f(z):

@@ -52,15 +52,23 @@ def load_gain(path, shape, key="design.K") -> np.ndarray:
     except FileNotFoundError:
         raise ConfigError(key, "an existing .npy or .npz file",
                           f"no file {str(path)!r}") from None
-    except (OSError, ValueError) as exc:
-        raise ConfigError(key, "a readable .npy or .npz file", f"{path}: {exc}") from exc
+    except (OSError, ValueError, EOFError, MemoryError) as exc:
+        raise ConfigError(key, "a readable .npy or .npz file", f"{path}: {exc}") from None
     if isinstance(obj, np.lib.npyio.NpzFile):
         if "K" not in obj.files:
             raise ConfigError(key, "an .npz file holding an array 'K'", f"keys {obj.files}")
-        obj = obj["K"]
+        try:
+            obj = obj["K"]
+        except Exception as exc:  # BadZipFile, ValueError, MemoryError of a bad header
+            raise ConfigError(key, "a readable .npz file", f"{path}: {type(exc).__name__}: "
+                              f"{exc}") from None
+    if np.asarray(obj).dtype.kind not in "biuf":
+        raise ConfigError(key, "a numeric array", f"dtype {np.asarray(obj).dtype}")
     K = np.asarray(obj, dtype=float)
     if K.shape != tuple(shape):
         raise ConfigError(key, f"an array of shape {tuple(shape)}", f"shape {K.shape}")
+    if not np.all(np.isfinite(K)):
+        raise ConfigError(key, "finite entries", f"{int(np.sum(~np.isfinite(K)))} inf or nan")
     return K
 
 

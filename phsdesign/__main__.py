@@ -1,0 +1,5 @@
+"""``python -m phsdesign``: the command-line interface."""
+
+from .cli import main
+
+main()

@@ -1,0 +1,100 @@
+"""phsdesign discretize, phsdesign design."""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+import typer
+
+from ._common import ForceOpt, SetOpt, command, say
+
+
+def _load(config: Path, overrides):
+    from ..spec.config import load_config
+
+    return load_config(config, overrides or ())
+
+
+@command()
+def discretize(
+    config: Path = typer.Argument(..., help="YAML config file."),
+    out: Path | None = typer.Option(None, "--out", help="Output folder "
+                                       "(default: results/<name>)."),
+    nc: int | None = typer.Option(None, "--nc", help="State dimension (overrides plant.n_c)."),
+    set_: list[str] | None = SetOpt,
+    force: bool = ForceOpt,
+):
+    """Discretize the plant (staggered grids) and write plant.npz."""
+    from .. import files as io
+    from .. import limits
+    from ..plant.discretize import plant_summary
+    from ..spec.config import build_plant, check_state_size, n_variables
+
+    cfg = _load(config, set_)
+    n = check_state_size(nc if nc is not None else cfg["plant"]["n_c"],
+                         n_variables(cfg["plant"]), cfg["plant"]["model"],
+                         "n_c (--nc)" if nc is not None else "plant.n_c")
+    limits.check(limits.closed_loop(n, dense=True), "--nc" if nc else "plant.n_c", force)
+    outdir = io.check_output_dir(Path(out) if out else io.default_design_dir(cfg))
+    P = build_plant(cfg, n)
+    # beside a design, the design's config.yaml stays; this plant's goes to
+    # plant_config.yaml when it differs
+    io.save_config_beside(outdir, cfg, "plant")
+    path = io.save_npz(outdir / "plant.npz", P.arrays())
+    s = plant_summary(P)
+    say(f"{cfg['name']}: model {cfg['plant']['model']}, n_c = {P.n} "
+        f"({P.N} elements x {P.pde.n} variables), h = {P.h:.6g}, inputs "
+        f"{', '.join(P.input_names)}")
+    e = s["structure_errors"]
+    say(f"structure: ||J+J^T||/||J|| = {e['J_skew']:.1e}, min eig Q = "
+        f"{e['Q_min_eig']:.3e}, min eig R = {e['R_min_eig']:.1e}")
+    say("lowest eigenfrequencies [rad/s]: "
+        + ", ".join(f"{w:.6g}" for w in s["lowest_frequencies"]))
+    say(f"wrote {path}")
+
+
+@command()
+def design(
+    config: Path = typer.Argument(..., help="YAML config file."),
+    out: Path | None = typer.Option(None, "--out", help="Output folder "
+                                       "(default: results/<name>)."),
+    mat: bool = typer.Option(False, "--mat", help="Also write design.mat for MATLAB."),
+    no_plot: bool = typer.Option(False, "--no-plot", help="Skip eigenvalues.png."),
+    set_: list[str] | None = SetOpt,
+    force: bool = ForceOpt,
+):
+    """Design the observer-based SPR-PH controller (LQR, Riccati, Prop:Main).
+
+    The output folder is written as one unit: a re-design replaces it whole (with the
+    results of the old design in it), and an interrupted one leaves it as it was.
+    """
+    from .. import files as io
+    from .. import limits
+    from ..synthesis.pipeline import design as run_design
+
+    t0 = time.perf_counter()
+    cfg = _load(config, set_)
+    limits.check(limits.design(cfg["plant"]["n_c"]), "plant.n_c", force)
+    outdir = Path(out) if out else io.default_design_dir(cfg)
+    with io.FolderTransaction(outdir, "--out" if out else "name") as tx:
+        d = run_design(cfg)
+        files = io.write_design(d, outdir, mat=mat, plot=not no_plot, transaction=tx)
+    s = d.summary()
+    r = s["riccati"]
+    sa = s["spectral_abscissa"]
+    say(f"{cfg['name']}: n_c = {s['n_c']}, inputs = {s['n_inputs']}, "
+        f"R_c = {d.alpha:.4g} I ({s['R_c_mode']})")
+    say(f"spectral abscissa: A {sa['A']:.3e}, A-BK {sa['A_BK']:.4g}, "
+        f"A-LC {sa['A_LC']:.4g}")
+    cc = r["cross_check"]
+    say(f"Riccati ({r['method']}): relative residual {r['relative_residual']:.2e}, "
+        f"min eig Qc {r['min_eig_Qc']:.4g}, cond {r['cond_Qc']:.3g}"
+        + (f"; cross-check {cc['method']} differs by {cc['relative_difference']:.1e}"
+                  if cc else ""))
+    say(f"SPR (KYP, P = Qc): epsilon = {s['kyp_certificate']['epsilon']:.4g}, "
+        f"R_c recovered from Q_c within {s['matching_errors']['Rc']:.1e} of "
+        f"{d.alpha:g} I, matching (A_c) round-off {s['matching_errors']['Ac']:.1e}")
+    names = ", ".join(Path(p).name for p in files.values())
+    say(f"wrote {Path(files['npz']).parent}/ ({names}) in "
+        f"{time.perf_counter() - t0:.2f} s")

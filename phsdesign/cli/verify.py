@@ -1,0 +1,178 @@
+"""phsdesign verify."""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+import typer
+
+from ._common import ConfigOpt, ForceOpt, PlantSetOpt, command, default_out, say
+
+
+def _passivity_line(p, what="controller") -> str:
+    if p is None:
+        return ""
+    kind = ("strictly positive real" if p.strictly_positive_real else
+            "positive real, not strictly" if p.positive_real else "not positive real")
+    wf = "infinity" if p.worst_frequency == float("inf") else f"{p.worst_frequency:.4g} rad/s"
+    why = f" ({p.reasons[0]})" if p.reasons and not p.strictly_positive_real else ""
+    return f"  {what}: {kind}, margin {p.margin:.3g} at {wf} [{p.method}]{why}"
+
+
+def _verify_lines(r):
+    """Summary lines of one verification (the controller and, if asked, the baseline)."""
+    s = r.loop
+    if r.design_n_c is None:
+        where = f"controller order {r.controller_order}"
+    elif r.refinement == "same":
+        where = f"the design size, controller order {r.controller_order}"
+    else:
+        where = (f"{r.refinement} than the design size {r.design_n_c}, controller order "
+                 f"{r.controller_order}")
+    out = [f"n = {r.n_c} ({where}): {r.verdict}"]
+    if r.refinement == "coarser" and r.design_n_c is not None:
+        out.append(f"  note: n = {r.n_c} is coarser than the design model: a consistency "
+                   "check of the certificate, not a refinement")
+    sp = s.spectrum
+    where = "" if sp.method == "dense" else (f" in band Im <= {sp.band[1]:.3g} rad/s "
+                                             f"(depth {sp.band_depth:.2g}, {sp.n_shifts} shifts)")
+    if s.discrete:
+        out.append(f"  {s.label}: spectral radius {s.spectral_radius:.8f} (sampled-data loop,"
+                   f" dt = {r.controller['dt']:g} s), noise floor {s.noise_floor:.1e}")
+    else:
+        out.append(f"  {s.label}: max Re lambda = {s.max_real:+.4e}{where}, noise floor "
+                   f"{s.noise_floor:.1e}")
+        if r.low_band is not None:
+            out.append(f"  low band (the {r.low_band['modes']} modes below "
+                       f"{r.low_band['w_max']:.3g} rad/s, the design model's range): "
+                       f"max Re lambda = {r.low_band['max_real']:+.4e}")
+    if r.exact is not None:
+        e = r.exact
+        lo = ", ".join(f"{a:.4g}{b:+.6g}j" for a, b in e["lowest_poles"][:2])
+        d = e["decay_law"]
+        out.append(f"  PDE (exact): {e['count']} closed-loop poles with Im <= {e['band']:.3g} "
+                   f"rad/s, {'certified' if e['certified'] else 'NOT certified'}; lowest "
+                   f"{lo}; max Re in band {e['abscissa_in_band']:+.3e}"
+                   + (f"; decay |Re| ~ {d['c']:.3g} w^({-d['p']:.2f})" if d else ""))
+    c = s.certificate
+    if c is not None:
+        out.append(f"  certificate ({'holds' if c['holds'] else 'FAILS'}): residual "
+                   f"{c['relative_residual']:.1e}, lambda_max {c['lambda_max_sym']:.1e} <= "
+                   f"{c['lambda_max_tolerance']:.1e}, proves max Re <= "
+                   f"{c['abscissa_bound']:.1e}; power balance error "
+                   f"{s.power_balance['max_relative_error']:.1e}")
+    else:
+        out.append("  certificate: none (the controller has no port-Hamiltonian form"
+                   + (" or is discrete)" if s.discrete else ")"))
+    if r.passivity is not None:
+        out.append(_passivity_line(r.passivity))
+    if r.baseline is not None:
+        b = r.baseline
+        out.append(f"  {b.label}: max Re lambda = {b.max_real:+.4e}, noise floor "
+                   f"{b.noise_floor:.1e}: {b.verdict}")
+        if r.baseline_passivity is not None:
+            out.append(_passivity_line(r.baseline_passivity, "baseline"))
+    return out
+
+
+
+@command("verify")
+def verify_cmd(
+    controller: Path | None = typer.Argument(None, help="Design folder, design.npz, "
+                                            "controller.npz or MATLAB .mat (variables A B "
+                                            "C D [Ts]); default: the latest design."),
+    nc: list[int] | None = typer.Option(None, "--nc", help="Plant state dimension N, "
+                                           "a multiple of the variable count; repeatable "
+                                           "(default: verify.n_c of the plant's config)."),
+    config: Path | None = ConfigOpt,
+    set_: list[str] | None = PlantSetOpt,
+    baseline: str | None = typer.Option(None, "--baseline", help="Also verify the "
+                                           "standard observer design 'lqg' (same K, L "
+                                           "from the dual LQR)."),
+    sweep_: str | None = typer.Option(None, "--sweep", help="Verify the sizes "
+                                         "start:stop:step (stop included) and plot the "
+                                         "spectral abscissa against n."),
+    out: Path | None = typer.Option(None, "--out", help="Output folder "
+                                       "(default: the design's or controller's folder)."),
+    method: str = typer.Option("auto", "--method", help="auto (dense up to 3000 "
+                               "closed-loop states), dense or sparse."),
+    band: float | None = typer.Option(None, "--band", help="Sparse mode: upper end of "
+                                         "the frequency band in rad/s (default: twice "
+                                         "the design model's largest frequency)."),
+    no_plot: bool = typer.Option(False, "--no-plot", help="Skip the PNG figures."),
+    exact: bool = typer.Option(False, "--exact", help="Also compute the closed-loop poles "
+                               "of the PDE itself (phsdesign exact), certified up to "
+                               "--exact-band."),
+    exact_band: float | None = typer.Option(None, "--exact-band", help="Band of --exact "
+                                            "[rad/s] (default: 5 times the design model's "
+                                            "largest frequency)."),
+    force: bool = ForceOpt,
+):
+    """Verify a controller on a plant: eigenvalues, certificate, passivity, verdict.
+
+    Exit status 0 when the loop is stable at every size, 1 when not.
+    """
+    from .. import files
+    from ..analysis import verify as V
+
+    t0 = time.perf_counter()
+    src = files.load_source(controller)
+    say(f"controller: {src.path} ({src.controller.kind}, order {src.controller.n}"
+        + (f", dt = {src.controller.dt:g} s" if src.controller.discrete else "")
+        + ")" + (" (the latest design)" if controller is None else ""))
+    cfg = V.plant_config(src, config, set_ or ())
+    if config is not None or set_:
+        say(f"plant: {config if config is not None else 'the design config'}"
+            + (f" with {', '.join(set_)}" if set_ else ""))
+    plant_cfg = cfg if (config is not None or set_) else None
+    sizes = list(nc) if nc else None
+    if sizes is None and sweep_ is None:
+        v = cfg["verify"]["n_c"]
+        sizes = list(v) if isinstance(v, list) else [v]
+    for n in sizes or []:
+        V.check_size(cfg, n, key="--nc")
+    swept = V.parse_sweep(sweep_) if sweep_ is not None else []
+    for n in swept:
+        V.check_size(cfg, n, key="--sweep")
+    from .. import limits
+
+    limits.check(V.estimate(src.controller, [*(sizes or []), *swept], method),
+                 "--sweep" if swept else "--nc", force)
+    bnd = None if band is None else (0.0, band)
+    outdir = files.check_output_dir(default_out(src, out))
+    status = 0
+    pas = bpas = None
+    bl = V.baseline_controller(src, cfg, baseline)[0] if baseline is not None else None
+    for n in sizes or []:
+        r = V.verify(src, n, baseline=bl, method=method, band=bnd, config=plant_cfg,
+                     with_passivity=pas if pas is not None else True,
+                     baseline_passivity=bpas,
+                     exact=(exact_band if exact_band is not None else True) if exact
+                     else False)
+        pas, bpas = r.passivity, r.baseline_passivity
+        files_ = V.write_result(r, outdir, plot=not no_plot)
+        for line in _verify_lines(r):
+            say(line)
+        stem = Path(files_["npz"]).with_suffix("")
+        say(f"  wrote {stem}.{{{','.join(sorted(k for k in files_ if k != 'config'))}}}")
+        status = max(status, r.exit_status)
+    if swept:
+        rs = V.sweep(src, swept, baseline=bl, method=method, band=bnd, config=plant_cfg)
+        files_ = V.write_sweep(rs, outdir, plot=not no_plot)
+        bad = [r.n_c for r in rs if not r.stable]
+        what, vals = (("spectral radius", [r.loop.spectral_radius for r in rs])
+                      if rs[0].loop.discrete else
+                      ("max Re lambda", [r.loop.max_real for r in rs]))
+        say(f"sweep n = {swept[0]}..{swept[-1]} ({len(rs)} sizes): "
+            + ("stable at every size" if not bad else f"NOT stable at n = {bad}")
+            + f", {what} from {min(vals):.6g} to {max(vals):.6g}")
+        if baseline is not None:
+            ub = [r.n_c for r in rs if r.baseline.verdict == V.VERDICT_UNSTABLE]
+            say(f"  baseline unstable at {len(ub)} of {len(rs)} sizes"
+                + (f" (first n = {ub[0]})" if ub else ""))
+        stem = Path(files_["npz"]).with_suffix("")
+        say(f"  wrote {stem}.{{{','.join(sorted(k for k in files_ if k != 'config'))}}}")
+        status = max(status, max(r.exit_status for r in rs))
+    say(f"done in {time.perf_counter() - t0:.2f} s")
+    raise typer.Exit(status)

@@ -1,0 +1,141 @@
+"""Resource limits: what a request will cost, estimated before the work starts.
+
+A small input can ask for a lot (issue 14: ``n_c = 100000`` asked for 74.5 GiB, a
+sweep ``4:1000000000:4`` for 4.6 GB just to list its sizes). Every command estimates
+the memory and the time of its dominant dense computations from the sizes involved
+and refuses (ConfigError, exit status 2) what will not fit, unless ``--force`` is
+given. The models are fits to runs on the reference machine (2 cores, OpenBLAS):
+
+============================  ==========================  ============================
+stage                         time                        memory
+============================  ==========================  ============================
+design at n_c                 4e-7 n^3 s (R_c search)     150 MB + 330 n^2 bytes
+dense closed loop of N        3.1e-9 N^3 s                100 MB + 80 N^2 bytes
+sparse closed loop of N       1 s + 5e-4 N s              100 MB + 25 kB N
+simulation of N states        1 s + 2.7e-9 N^3 s          100 MB + 100 N^2 bytes
+  over S samples              + 2e-9 N^2 S s              + 512 S bytes
+============================  ==========================  ============================
+
+They are estimates within a factor of about two (measured: design 25 s at n_c = 400,
+208 s at 800; dense verify 28 s and 445 MB at N = 2080; simulation 11 s and 366 MB at
+N = 1680). Refused: more memory than 80 % of what the machine has available, or more
+time than :data:`MAX_SECONDS` (the environment variable ``PHSDESIGN_MAX_SECONDS``
+changes it). Counts (sweep sizes, grid points, samples, frequencies) have fixed caps.
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass
+
+from .errors import ConfigError
+
+MAX_SECONDS = 3600.0
+#: Caps of the counts a command accepts.
+MAX_SIZES = 1000          # verify --sweep, verify.n_c lists, reduce --sweep orders
+MAX_POINTS = 10_000       # sweep grid points, digital --sweep-dt values
+MAX_SAMPLES = 100_000     # robust --samples
+MAX_FREQUENCIES = 1_000_000  # exact --omega
+MEMORY_FRACTION = 0.8
+GiB = float(1 << 30)
+
+
+@dataclass(frozen=True)
+class Estimate:
+    """What a request costs: bytes at the peak and seconds, with what it is."""
+
+    what: str
+    bytes: float
+    seconds: float
+
+    def __add__(self, other: Estimate) -> Estimate:
+        return Estimate(f"{self.what} + {other.what}", max(self.bytes, other.bytes),
+                        self.seconds + other.seconds)
+
+
+def design(n: int) -> Estimate:
+    return Estimate(f"a design at n_c = {n}", 150e6 + 330.0 * n * n, 4e-7 * float(n) ** 3)
+
+
+def closed_loop(N: int, dense: bool) -> Estimate:
+    if dense:
+        return Estimate(f"a dense closed loop of {N} states", 100e6 + 80.0 * N * N,
+                        3.1e-9 * float(N) ** 3)
+    return Estimate(f"a sparse closed loop of {N} states", 100e6 + 25e3 * N,
+                    1.0 + 5e-4 * N)
+
+
+def simulation(N: int, steps: int = 0) -> Estimate:
+    """A sampled simulation of ``N`` states over ``steps`` samples (the steps: one
+    matrix-vector product each at 1 GFLOP/s, 64 stored numbers each)."""
+    return Estimate(f"a simulation of {N} states over {steps} samples",
+                    100e6 + 100.0 * N * N + 512.0 * steps,
+                    1.0 + 2.7e-9 * float(N) ** 3 + 2e-9 * float(N) ** 2 * steps)
+
+
+def available_bytes() -> float:
+    """Memory this process may still use: MemAvailable of /proc/meminfo (Linux), else
+    the physical memory."""
+    try:
+        with open("/proc/meminfo") as f:
+            for line in f:
+                if line.startswith("MemAvailable:"):
+                    return float(line.split()[1]) * 1024
+    except OSError:
+        pass
+    try:
+        return float(os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES"))
+    except (ValueError, OSError, AttributeError):
+        return float("inf")
+
+
+def max_seconds() -> float:
+    raw = os.environ.get("PHSDESIGN_MAX_SECONDS")
+    if raw is None:
+        return MAX_SECONDS
+    try:
+        v = float(raw)
+    except ValueError:
+        raise ConfigError("PHSDESIGN_MAX_SECONDS", "a number of seconds", repr(raw)) from None
+    if not v > 0:
+        raise ConfigError("PHSDESIGN_MAX_SECONDS", "a positive number of seconds", repr(raw))
+    return v
+
+
+def _fmt_time(s: float) -> str:
+    if s < 120:
+        return f"{s:.3g} s"
+    if s < 7200:
+        return f"{s / 60:.3g} min"
+    if s < 3 * 86400:
+        return f"{s / 3600:.3g} h"
+    return f"{s / 86400:.3g} days"
+
+
+def check(est: Estimate, key: str, force: bool = False) -> Estimate:
+    """Refuse ``est`` (ConfigError naming ``key``) when it will not fit, unless
+    ``force``. Returns ``est``."""
+    if force:
+        return est
+    mem = MEMORY_FRACTION * available_bytes()
+    limit = max_seconds()
+    if est.bytes > mem or est.seconds > limit:
+        raise ConfigError(key, f"a request within this machine's limits ({mem / GiB:.3g} "
+                          f"GiB of memory, {_fmt_time(limit)})",
+                          f"{est.what}: an estimated {est.bytes / GiB:.3g} GiB and "
+                          f"{_fmt_time(est.seconds)}", hint="--force runs it anyway")
+    return est
+
+
+def check_count(count: int, limit: int, key: str, what: str) -> int:
+    """A count (sizes, points, samples) at most ``limit``; ConfigError naming ``key``."""
+    if count > limit:
+        raise ConfigError(key, f"at most {limit} {what}", f"{count}")
+    return count
+
+
+def repeat(est: Estimate, times: int, jobs: int = 1) -> Estimate:
+    """``times`` runs of ``est`` on ``jobs`` workers (each worker holds one at a time)."""
+    jobs = max(1, min(int(jobs), int(times)))
+    return Estimate(f"{times} x {est.what}" + (f" on {jobs} workers" if jobs > 1 else ""),
+                    est.bytes * jobs, est.seconds * -(-int(times) // jobs))
