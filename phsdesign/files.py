@@ -380,7 +380,7 @@ class FolderTransaction:
         out = self.out
         if out.exists() or out.is_symlink():
             if not out.is_dir():
-                raise ConfigError(self.key, "a folder for the design", f"{str(out)!r} is a file")
+                raise ConfigError(self.key, "a folder for the design", f"a file {str(out)!r}")
             entries = [e.name for e in out.iterdir()]
             if entries and not any(m in entries for m in DESIGN_MARKERS):
                 raise ConfigError(self.key, "an empty folder or a phsdesign result folder "

@@ -226,11 +226,7 @@ def write_reduction(res: ReduceResult, out, plot: bool = True, mat: bool = False
     from .. import files as io
     from ..controller import mat_arrays
 
-    out = Path(out)
     c = res.reduction.controller
-    files = {"controller": io.save_npz(out / "controller.npz", c.arrays())}
-    if mat:
-        files["mat"] = io.save_mat(out / "controller.mat", mat_arrays(c))
     timings = {"evaluate": res.measures["time_s"], **res.reference.timings}
 
     def figures():
@@ -238,8 +234,15 @@ def write_reduction(res: ReduceResult, out, plot: bool = True, mat: bool = False
 
         return {"reduce": plots.reduce_figure(res)}
 
-    return io.write_result_set(out, "reduce", res.reference.config, res.summary(), timings,
-                               files, figures if plot else None)
+    # one unit, as a design folder: a re-run replaces the folder whole
+    with io.FolderTransaction(out) as tx:
+        st = tx.stage
+        files = {"controller": io.save_npz(st / "controller.npz", c.arrays())}
+        if mat:
+            files["mat"] = io.save_mat(st / "controller.mat", mat_arrays(c))
+        files = io.write_result_set(st, "reduce", res.reference.config, res.summary(),
+                                    timings, files, figures if plot else None)
+    return tx.final(files)
 
 
 def sweep_csv(rows) -> str:

@@ -14,12 +14,32 @@ Every task runs with one BLAS thread: the workers are the parallelism. Measured 
 robustness run (200 loops of 280 states): with OpenBLAS's default two threads per
 process, the idle threads spin and steal the other worker's core, and two jobs were
 only 1.3x faster than one; with one thread each, 1.9x.
+
+Interrupts. Ctrl-C (SIGINT, a KeyboardInterrupt in this process) stops the run at once:
+the pending tasks are cancelled, the running worker processes are terminated (SIGTERM,
+then SIGKILL after :data:`KILL_AFTER_S`), and :class:`Interrupted` (a KeyboardInterrupt)
+is raised; its ``partial`` is the list of results in the order of ``args``, None for
+every task that did not finish (``finished``: the indices that did). A caller keeps
+what finished and re-raises it, so the CLI still exits 130. The workers ignore SIGINT
+(a terminal's Ctrl-C reaches the whole process group): only this process decides.
+With ``jobs == 1`` the running task is interrupted where it is; with ``dask`` the
+futures are cancelled and the cluster closed as usual (not covered by the tests).
+
+Orphans. A worker must not outlive this process (``kill -9``, an OOM kill): the worker
+initializer asks Linux for SIGKILL when its parent dies (``prctl(PR_SET_PDEATHSIG)``,
+which fires on the exit of the forking *thread*, here the main thread), and starts a
+daemon thread that exits the worker when ``os.getppid()`` changes (polled every
+:data:`WATCHDOG_POLL_S`; it covers other systems and a parent thread's exit, but waits
+for a task holding the GIL). Measured (2 cores): SIGINT to exit 0.2-0.4 s; SIGKILL of
+the parent to the last worker gone < 0.1 s (tests/test_interrupt.py).
 """
 
 from __future__ import annotations
 
 import os
+import signal
 import sys
+import threading
 import time
 
 from ..errors import ConfigError
@@ -27,6 +47,22 @@ from ..errors import ConfigError
 EXECUTORS = ("process", "dask")
 #: More workers than this many per core only adds start-up cost.
 MAX_JOBS_PER_CORE = 4
+#: How often a worker checks that its parent is alive (seconds).
+WATCHDOG_POLL_S = 0.5
+#: A terminated worker still alive after this long is killed (seconds).
+KILL_AFTER_S = 2.0
+_PR_SET_PDEATHSIG = 1  # <linux/prctl.h>
+
+
+class Interrupted(KeyboardInterrupt):
+    """Ctrl-C during :func:`run_tasks`. ``partial``: the results in the order of the
+    tasks, None where a task did not finish; ``finished``: the indices that did."""
+
+    def __init__(self, partial, finished):
+        self.partial = list(partial)
+        self.finished = sorted(finished)
+        super().__init__(f"interrupted after {len(self.finished)} of "
+                         f"{len(self.partial)} tasks")
 
 
 def check_jobs(jobs) -> int:
@@ -43,24 +79,6 @@ def check_jobs(jobs) -> int:
     return int(jobs)
 
 
-def progress_bar(total: int, label: str = "", stream=sys.stderr):
-    """A progress callback (done count) drawing a bar on a terminal only."""
-    t0 = time.perf_counter()
-
-    def tick(done: int):
-        if not stream.isatty():
-            return
-        w = 30
-        k = int(w * done / max(total, 1))
-        stream.write(f"\r{label}[{'#' * k}{'.' * (w - k)}] {done}/{total}, "
-                     f"{time.perf_counter() - t0:.1f} s")
-        if done == total:
-            stream.write("\n")
-        stream.flush()
-
-    return tick
-
-
 def _one_thread(func, *a):
     """``func(*a)`` with one BLAS thread (a module-level function: it is pickled)."""
     from ..threads import blas_threads
@@ -71,7 +89,8 @@ def _one_thread(func, *a):
 
 def run_tasks(func, args, jobs: int | None = None, executor: str = "process",
               scheduler: str | None = None, progress=None) -> list:
-    """Results of ``func(*a)`` for each ``a`` in ``args``, in order (module docstring)."""
+    """Results of ``func(*a)`` for each ``a`` in ``args``, in order (module docstring);
+    on Ctrl-C, :class:`Interrupted` with the results of the tasks that finished."""
     args = list(args)
     tick = progress or (lambda done: None)
     if executor not in EXECUTORS:
@@ -81,20 +100,99 @@ def run_tasks(func, args, jobs: int | None = None, executor: str = "process",
     if executor == "dask":
         return _run_dask(func, args, jobs, scheduler, tick)
     if jobs == 1 or len(args) <= 1:
-        for i, a in enumerate(args):
-            out[i] = _one_thread(func, *a)
-            tick(i + 1)
+        n = 0
+        try:
+            for i, a in enumerate(args):
+                out[i] = _one_thread(func, *a)
+                n = i + 1
+                tick(n)
+        except KeyboardInterrupt:
+            raise Interrupted(out, range(n)) from None
         return out
+    return _run_pool(func, args, jobs, tick)
+
+
+def _worker_init(parent_pid: int):
+    """Initializer of every worker process: ignore SIGINT, die with the parent."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)  # what _stop_pool sends
+    if sys.platform.startswith("linux"):
+        try:
+            import ctypes
+
+            libc = ctypes.CDLL(None, use_errno=True)
+            libc.prctl(ctypes.c_int(_PR_SET_PDEATHSIG), ctypes.c_ulong(signal.SIGKILL),
+                       ctypes.c_ulong(0), ctypes.c_ulong(0), ctypes.c_ulong(0))
+        except (OSError, AttributeError):  # no libc or no prctl: the watchdog remains
+            pass
+    if os.getppid() != parent_pid:  # the parent died before prctl took effect
+        os._exit(1)
+
+    def watchdog():
+        while True:
+            time.sleep(WATCHDOG_POLL_S)
+            if os.getppid() != parent_pid:
+                os._exit(1)
+
+    threading.Thread(target=watchdog, name="parent-watchdog", daemon=True).start()
+
+
+def _run_pool(func, args, jobs, tick) -> list:
     import multiprocessing as mp
     from concurrent.futures import ProcessPoolExecutor, as_completed
 
     ctx = mp.get_context("spawn" if sys.platform == "darwin" else "fork")
-    with ProcessPoolExecutor(max_workers=min(jobs, len(args)), mp_context=ctx) as ex:
-        futs = {ex.submit(_one_thread, func, *a): i for i, a in enumerate(args)}
-        for k, f in enumerate(as_completed(futs)):
+    out = [None] * len(args)
+    done = set()
+    futs = {}
+    ex = ProcessPoolExecutor(max_workers=min(jobs, len(args)), mp_context=ctx,
+                             initializer=_worker_init, initargs=(os.getpid(),))
+    try:
+        for i, a in enumerate(args):
+            futs[ex.submit(_one_thread, func, *a)] = i
+        for f in as_completed(futs):
             out[futs[f]] = f.result()
-            tick(k + 1)
+            done.add(futs[f])
+            tick(len(done))
+    except KeyboardInterrupt:
+        _stop_pool(ex)
+        for f, i in futs.items():  # finished, but not collected yet
+            if i not in done and f.done() and not f.cancelled() and f.exception() is None:
+                out[i] = f.result()
+                done.add(i)
+        raise Interrupted(out, done) from None
+    except BaseException:
+        _stop_pool(ex)
+        raise
+    ex.shutdown(wait=True)
     return out
+
+
+def _stop_pool(ex):
+    """Cancel the pending tasks of ``ex`` and end its workers now: shutdown() alone
+    waits for the running tasks (cancel_futures cancels only the queued ones)."""
+    from multiprocessing.connection import wait
+
+    procs = list((getattr(ex, "_processes", None) or {}).values())
+    manager = getattr(ex, "_executor_manager_thread", None)
+    ex.shutdown(wait=False, cancel_futures=True)
+    for p in procs:
+        p.terminate()  # SIGTERM: the workers leave it at its default (exit)
+    alive, t_end = procs, time.monotonic() + KILL_AFTER_S
+    while alive and (left := t_end - time.monotonic()) > 0:
+        try:
+            ready = wait([p.sentinel for p in alive], timeout=left)
+        except (OSError, ValueError):  # a sentinel closed: that worker was reaped
+            break
+        alive = [p for p in alive if p.sentinel not in ready]
+    for p in alive:
+        p.kill()
+    # the executor's manager thread sees the dead workers, fails the running futures
+    # (BrokenProcessPool) and reaps the processes; join it, then reap what it left
+    if manager is not None:
+        manager.join(KILL_AFTER_S)
+    for p in procs:
+        p.join(KILL_AFTER_S)
 
 
 def _run_dask(func, args, jobs, scheduler, tick):
@@ -114,9 +212,15 @@ def _run_dask(func, args, jobs, scheduler, tick):
         futs = [client.submit(_one_thread, func, *a, pure=False) for a in args]
         index = {f.key: i for i, f in enumerate(futs)}
         rows = [None] * len(args)
-        for k, f in enumerate(as_completed(futs)):
-            rows[index[f.key]] = f.result()
-            tick(k + 1)
+        done = set()
+        try:
+            for f in as_completed(futs):
+                rows[index[f.key]] = f.result()
+                done.add(index[f.key])
+                tick(len(done))
+        except KeyboardInterrupt:
+            client.cancel(futs)
+            raise Interrupted(rows, done) from None
         return rows
     finally:
         client.close()

@@ -6,6 +6,12 @@ Every finished sample is stored at once in ``points/<key>.json``, the key a hash
 everything that decides it (the controllers, the plant config, the spread, profile,
 seed, sample index, size, damping and simulation flag). A re-run with more samples
 reuses the ones already done.
+
+Ctrl-C (SIGINT) stops the run at once (:mod:`phsdesign.batch.executor`: pending samples
+cancelled, running workers terminated); the samples that finished are in ``points/``
+(each written when it finished) and, when there is at least one, in robust.csv and
+robust.json (``"complete": false``, ``samples_done``; no robust.png, a stale one is
+removed); then the KeyboardInterrupt goes on (the CLI exits 130). A re-run resumes.
 """
 
 from __future__ import annotations
@@ -22,7 +28,7 @@ import numpy as np
 
 from ..analysis import robust as R
 from ..spec import config as config_mod
-from .executor import progress_bar, run_tasks
+from .executor import Interrupted, run_tasks
 
 
 def _fingerprint(ctrl) -> str:
@@ -69,6 +75,8 @@ class RobustResult:
     config: dict
     controller: dict
     timings: dict = field(default_factory=dict)
+    #: False after Ctrl-C: ``samples`` and ``rows`` are those of the finished samples
+    complete: bool = True
 
     def stats(self, label: str) -> dict:
         rs = [r for r in self.rows if r["controller"] == label]
@@ -97,7 +105,8 @@ class RobustResult:
 
     def summary(self) -> dict:
         name, score = self.influential()
-        return {**self.spec.summary(), "controller": self.controller,
+        return {**self.spec.summary(), "complete": self.complete,
+                "samples_done": len(self.samples), "controller": self.controller,
                 "controllers": list(self.labels),
                 **{lb: self.stats(lb) for lb in self.labels},
                 "most_influential_factor": name, "influence_correlation": score,
@@ -106,9 +115,12 @@ class RobustResult:
 
 def run_robust(source, spec: R.RobustSpec, out, baseline=None, config=None, overrides=(),
                jobs=None, executor="process", scheduler=None, force=False,
-               progress=True) -> RobustResult:
+               progress=None) -> RobustResult:
     """Every sample of ``spec`` for the source's controller (and the baseline), with
-    resume; writes robust.csv, robust.json and robust.png into ``out``."""
+    resume (:func:`write_robust` writes the result). On Ctrl-C, the samples that finished
+    are written at once (module docstring) and the KeyboardInterrupt
+    (:class:`~phsdesign.batch.executor.Interrupted`, its ``result`` the partial
+    RobustResult) is raised again."""
     from ..analysis.verify import baseline_controller, check_size, plant_config
     from ..controller import check_ports
     from ..files import as_source
@@ -132,15 +144,24 @@ def run_robust(source, spec: R.RobustSpec, out, baseline=None, config=None, over
     design_cfg = src.config if src.design_model is not None else None
     args = [(cfg, spec, i, controllers, design_cfg, str(points),
              _key(fps, cfg, spec, i), force) for i in range(spec.samples)]
-    tick = progress_bar(len(args), "robust ") if progress else None
-    res = run_tasks(_task, args, jobs=jobs, executor=executor, scheduler=scheduler,
-                    progress=tick)
-    samples = [r["sample"] for r in res]
-    rows = [row for r in res for row in r["rows"]]
-    result = RobustResult(spec=spec, samples=samples, rows=rows, labels=list(controllers),
-                          config=cfg, controller=ctrl.summary(),
-                          timings={"wall": time.perf_counter() - t0})
-    return result
+    tick = progress if callable(progress) else None  # tick(number done)
+
+    def result(res, complete=True):
+        return RobustResult(spec=spec, samples=[r["sample"] for r in res],
+                            rows=[row for r in res for row in r["rows"]],
+                            labels=list(controllers), config=cfg, controller=ctrl.summary(),
+                            timings={"wall": time.perf_counter() - t0}, complete=complete)
+
+    try:
+        res = run_tasks(_task, args, jobs=jobs, executor=executor, scheduler=scheduler,
+                        progress=tick)
+    except Interrupted as exc:
+        done = [r for r in exc.partial if r is not None]
+        if done:
+            exc.result = result(done, complete=False)
+            write_robust(exc.result, out, plot=False)
+        raise
+    return result(res)
 
 
 def csv_text(res: RobustResult) -> str:
@@ -187,6 +208,8 @@ def write_robust(res: RobustResult, out, plot: bool = True) -> dict:
     from .. import files as io
 
     out = Path(out)
+    if not res.complete:  # an earlier run's figure would not match the partial table
+        (out / "robust.png").unlink(missing_ok=True)
     files = {"csv": io.atomic_write_text(out / "robust.csv", csv_text(res))}
 
     def figures():

@@ -7,6 +7,12 @@ recorded with its reason and does not stop the sweep. Every finished point is wr
 at once to ``points/<config hash>.json``, so an interrupted sweep resumes: a re-run
 skips points whose result exists for the same resolved config hash (``force`` redoes
 them).
+
+Ctrl-C (SIGINT) stops the sweep at once (:mod:`phsdesign.batch.executor`: pending points
+cancelled, running workers terminated): sweep.csv and sweep.json are written with the
+points that finished, and only those, with ``"complete": false`` in sweep.json (no heat
+maps; stale ones are removed), and the KeyboardInterrupt goes on (the CLI exits 130).
+A re-run resumes from ``points/``.
 """
 
 from __future__ import annotations
@@ -18,9 +24,11 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
+import yaml
+
 from ..errors import AssumptionError, ConfigError, SolverError
 from ..spec import config as config_mod
-from .executor import progress_bar, run_tasks
+from .executor import Interrupted, run_tasks
 
 SWEEP_FILE_KEYS = ("config", "grid", "verify_nc", "name")
 CSV_FIELDS = ("status", "reason", "alpha", "riccati_residual", "min_eig_Qc", "abscissa_A_BK",
@@ -60,7 +68,11 @@ def parse_grid(items) -> dict:
             v = v.strip()
             if not v:
                 raise ConfigError(f"--grid {key}", "a comma-separated list of values", raw)
-            vals.append(config_mod.safe_load(v))
+            try:
+                vals.append(config_mod.safe_load(v))
+            except yaml.YAMLError as exc:
+                raise ConfigError(f"--grid {key}", "YAML values", f"{v[:40]!r}: "
+                                  f"{str(exc).splitlines()[0]}") from None
         if key in grid:
             raise ConfigError(f"--grid {key}", "each key once", "a repeated key")
         grid[key] = vals
@@ -196,6 +208,8 @@ class SweepResult:
     spec: SweepSpec
     rows: list = field(default_factory=list)
     wall_time_s: float = 0.0
+    #: False after Ctrl-C: ``rows`` are the points that finished, in grid order
+    complete: bool = True
 
     @property
     def counts(self) -> dict:
@@ -206,9 +220,33 @@ class SweepResult:
         return c
 
 
+def estimate(spec: SweepSpec, jobs: int | None = None):
+    """:class:`~phsdesign.limits.Estimate` of the sweep: a design (and a dense or sparse
+    verification) per point, ``jobs`` at a time. Refuses more than MAX_POINTS points."""
+    from .. import limits
+    from ..analysis.verify import DENSE_MAX
+    from .executor import check_jobs
+
+    n_points = 1
+    for vals in spec.grid.values():
+        n_points *= max(len(vals), 1)
+    limits.check_count(n_points, limits.MAX_POINTS, "--grid", "grid points")
+    base = config_mod.load_config(spec.config)["plant"]["n_c"]
+    worst = None
+    for p in spec.points():
+        n = p.get("plant.n_c", base)
+        n = n if isinstance(n, int) and not isinstance(n, bool) and n > 0 else base
+        e = limits.design(n)
+        if spec.verify_nc:
+            N = spec.verify_nc + n
+            e = e + limits.closed_loop(N, dense=N <= DENSE_MAX)
+        worst = e if worst is None or e.seconds > worst.seconds else worst
+    return limits.repeat(worst, n_points, check_jobs(jobs))
+
+
 def run_sweep(spec: SweepSpec, out, jobs: int | None = None, force: bool = False,
               executor: str = "process", scheduler: str | None = None,
-              progress: bool = True) -> SweepResult:
+              progress=None) -> SweepResult:
     """Run every grid point of ``spec`` and write sweep.csv, sweep.json and plots to ``out``.
 
     ``executor``: ``process`` (concurrent.futures, ``jobs`` processes, default the number
@@ -221,16 +259,24 @@ def run_sweep(spec: SweepSpec, out, jobs: int | None = None, force: bool = False
     pts = spec.points()
     args = [(str(spec.config), p, spec.verify_nc, str(points_dir), force) for p in pts]
     t0 = time.perf_counter()
-    tick = progress_bar(len(pts)) if progress else None
-    rows = run_tasks(run_point, args, jobs=jobs, executor=executor, scheduler=scheduler,
-                     progress=tick)
+    tick = progress if callable(progress) else None  # tick(number done)
+    try:
+        rows = run_tasks(run_point, args, jobs=jobs, executor=executor,
+                         scheduler=scheduler, progress=tick)
+    except Interrupted as exc:
+        res = SweepResult(spec=spec, rows=[r for r in exc.partial if r is not None],
+                          wall_time_s=time.perf_counter() - t0, complete=False)
+        write_outputs(res, out, heatmaps=False)
+        exc.result = res
+        raise
     res = SweepResult(spec=spec, rows=rows, wall_time_s=time.perf_counter() - t0)
     write_outputs(res, out)
     return res
 
 
-def write_outputs(res: SweepResult, out: Path):
-    """sweep.csv, sweep.json and the heat maps."""
+def write_outputs(res: SweepResult, out: Path, heatmaps: bool = True):
+    """sweep.csv, sweep.json and (``heatmaps``) the heat maps; without them, heat maps of an
+    earlier run are removed (they would not match the table)."""
     from .. import files as io
 
     keys = res.spec.keys
@@ -241,11 +287,16 @@ def write_outputs(res: SweepResult, out: Path):
         w.writerow([r["params"].get(k) for k in keys] + [_fmt(r.get(f)) for f in CSV_FIELDS])
     io.atomic_write_text(out / "sweep.csv", buf.getvalue())
     summary = {"config": str(res.spec.config), "grid": res.spec.grid,
-               "verify_nc": res.spec.verify_nc, "counts": res.counts,
+               "verify_nc": res.spec.verify_nc, "complete": res.complete,
+               "points_total": len(res.spec.points()), "counts": res.counts,
                "wall_time_s": res.wall_time_s, "versions": io.package_versions(),
                "points": res.rows}
     io.save_json(out / "sweep.json", summary)
     io.save_config(out / "config.yaml", config_mod.load_config(res.spec.config))
+    if not heatmaps:
+        for metric in ("margin", "observer_decay_rate"):
+            (out / f"sweep_{metric}.png").unlink(missing_ok=True)
+        return
     if len([k for k in keys if len(res.spec.grid[k]) > 1]) >= 1:
         from .. import plots
 

@@ -123,7 +123,14 @@ def _run(fn, args, kwargs):
             if ui.debug:
                 raise
             _error(3, f"error: a linear-algebra solver failed ({exc})", written)
-        except KeyboardInterrupt:
+        except KeyboardInterrupt as exc:
+            from ..batch.executor import Interrupted
+
+            if isinstance(exc, Interrupted):  # a batch run: what finished is written
+                if sys.stderr.isatty():
+                    sys.stderr.write("\n")  # end a progress bar's line
+                _error(130, f"{exc}; the finished ones are written (a re-run resumes)",
+                       written)
             _error(130, "interrupted", written)
         except BrokenPipeError:  # the reader went away (phsdesign verify | head)
             os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())

@@ -8,7 +8,7 @@ from pathlib import Path
 import typer
 
 from ..errors import ConfigError
-from ._common import ConfigOpt, PlantSetOpt, command, say
+from ._common import ConfigOpt, PlantSetOpt, command, progress, say
 
 
 @command()
@@ -60,9 +60,11 @@ def robust(
                  "--samples / --nc", force)
     outdir = files.check_output_dir(Path(out) if out else
                                     Path("results") / f"{src.controller.name}-robust")
-    res = run_robust(src, spec, outdir, baseline=baseline, config=config,
-                     overrides=set_ or (), jobs=jobs, executor=executor,
-                     scheduler=scheduler, force=force)
+    with progress("robust") as bar:
+        res = run_robust(src, spec, outdir, baseline=baseline, config=config,
+                         overrides=set_ or (), jobs=jobs, executor=executor,
+                         scheduler=scheduler, force=force,
+                         progress=lambda k: bar(k / spec.samples))
     written = write_robust(res, outdir, plot=not no_plot)
     say(f"{spec.samples} plants (spread {spread:g}, {profile}, n = {res.spec.n_c}, "
         f"seed {seed}) in {res.timings['wall']:.1f} s:")
@@ -119,9 +121,16 @@ def sweep(
         spec = sweep_mod.SweepSpec(config=Path(config), grid=sweep_mod.parse_grid(grid),
                                    verify_nc=verify_nc)
         name = Path(config).stem
-    outdir = Path(out) if out else Path("results") / "sweeps" / name
-    res = sweep_mod.run_sweep(spec, outdir, jobs=jobs, force=force, executor=executor,
-                              scheduler=scheduler)
+    from .. import files, limits
+    from ..spec.config import check_name
+
+    name = check_name(name, "sweep name")
+    limits.check(sweep_mod.estimate(spec, jobs), "--grid", force)
+    outdir = files.check_output_dir(Path(out) if out else Path("results") / "sweeps" / name)
+    n_points = len(spec.points())
+    with progress("sweep") as bar:
+        res = sweep_mod.run_sweep(spec, outdir, jobs=jobs, force=force, executor=executor,
+                                  scheduler=scheduler, progress=lambda k: bar(k / n_points))
     c = res.counts
     say(f"{len(res.rows)} points ({', '.join(f'{k} {v}' for k, v in c.items())}) "
         f"in {res.wall_time_s:.1f} s")

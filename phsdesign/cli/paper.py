@@ -18,8 +18,10 @@ def paper(
                                    "PAPER_FAST=1)."),
 ):
     """Reproduce every figure of the paper and results/paper/summary.md."""
+    from .. import files
     from ..paper import reproduce
 
     t0 = time.perf_counter()
-    reproduce(out, fast=fast, log=typer.echo)
+    files.check_output_dir(out)
+    reproduce(out, fast=fast, log=say)
     say(f"wrote {out}/summary.md and the figures in {time.perf_counter() - t0:.1f} s")

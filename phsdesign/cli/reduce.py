@@ -59,6 +59,8 @@ def reduce(
     if method != "all" and method not in METHODS:
         raise ConfigError("--method", f"one of {list(METHODS)} (or 'all' with --sweep)",
                           repr(method))
+    if out is not None:
+        files.check_output_dir(out)
     src = files.load_source(controller)
     ctrl = src.controller
     check_reducible(ctrl, order if order is not None else ctrl.m)

@@ -151,10 +151,12 @@ def parameter_function(value, key):
     raise ConfigError(key, "a number or an expression of z", f"{_type_name(value)} {value!r}")
 
 
-def weight_matrix(value, n, key, definite=False, allow_none=False):
+def weight_matrix(value, n, key, definite=False, allow_none=False, build=True):
     """A weight: scalar (times I), list of n diagonal entries, or an n x n matrix.
 
-    Checked for shape, symmetry and (semi)definiteness.
+    Checked for shape, symmetry and (semi)definiteness. ``build=False`` checks a
+    scalar or diagonal weight without forming the n x n matrix (the config is checked
+    before the resource limits: n may be far too large for it) and returns None.
     """
     if value is None:
         if allow_none:
@@ -168,14 +170,23 @@ def weight_matrix(value, n, key, definite=False, allow_none=False):
     except (TypeError, ValueError):
         raise ConfigError(key, "a number, a list or a matrix of numbers",
                           f"{value!r}") from None
-    if M.ndim == 0:
-        M = float(M) * np.eye(n)
-    elif M.ndim == 1:
-        if M.shape != (n,):
+    if M.ndim <= 1:
+        if M.ndim == 1 and M.shape != (n,):
             raise ConfigError(key, f"a scalar, {n} diagonal entries or a {n}x{n} matrix",
                               f"a list of {M.shape[0]} entries")
-        M = np.diag(M)
-    elif M.shape != (n, n):
+        if not np.all(np.isfinite(M)):
+            raise ConfigError(key, "finite entries", "inf or nan")
+        w = float(M.min())
+        tol = 1e-12 * max(float(np.abs(M).max()), 1e-300)
+        if definite and w <= tol:
+            raise ConfigError(key, "a positive definite matrix", f"min eigenvalue {w:.4g}")
+        if not definite and w < -tol:
+            raise ConfigError(key, "a positive semidefinite matrix",
+                              f"min eigenvalue {w:.4g}")
+        if not build:
+            return None
+        return float(M) * np.eye(n) if M.ndim == 0 else np.diag(M)
+    if M.shape != (n, n):
         raise ConfigError(key, f"a scalar, {n} diagonal entries or a {n}x{n} matrix",
                           f"a {M.shape[0]}x{M.shape[1]} matrix" if M.ndim == 2
                           else f"an array of shape {M.shape}")
@@ -622,7 +633,7 @@ def _resolve_design(raw, nc, base_dir, check_files=True):
     if not isinstance(lqr, dict):
         raise ConfigError("design.lqr", "a mapping {Q:, R:, N:}", repr(lqr))
     _check_keys(lqr, ["Q", "R", "N"], "design.lqr")
-    weight_matrix(lqr["Q"], nc, "design.lqr.Q")
+    weight_matrix(lqr["Q"], nc, "design.lqr.Q", build=False)
     # R's size is known only once the plant is built (number of ports); a scalar or
     # diagonal is checked there. Type errors are caught here, also when design.K is
     # given (the weights are then unused, but a config holding them must be valid).
@@ -722,7 +733,7 @@ def _resolve_verify(raw, plant, nc):
     if not isinstance(bl, dict):
         raise ConfigError("verify.baseline", "a mapping {Q:, R:}", repr(bl))
     _check_keys(bl, ["Q", "R"], "verify.baseline")
-    weight_matrix(bl["Q"], nc, "verify.baseline.Q", allow_none=True)
+    weight_matrix(bl["Q"], nc, "verify.baseline.Q", allow_none=True, build=False)
     if bl["R"] is not None:
         _weight_type(bl["R"], "verify.baseline.R", definite=True)
     return d
