@@ -235,13 +235,15 @@ class _SafeLoader(yaml.SafeLoader):
             if key_node.tag == "tag:yaml.org,2002:merge":
                 continue
             key = self.construct_object(key_node, deep=True)
+            line = key_node.start_mark.line + 1
             try:
-                first = seen.setdefault(key, key_node.start_mark.line + 1)
+                first = seen.get(key)
             except TypeError:  # an unhashable key: SafeConstructor names it
                 break
-            if first != key_node.start_mark.line + 1:
-                raise YAMLLimitError(f"duplicate key {str(key)[:80]!r} at lines {first} "
-                                     f"and {key_node.start_mark.line + 1}")
+            if first is not None:
+                where = f"lines {first} and {line}" if first != line else f"line {line}"
+                raise YAMLLimitError(f"duplicate key {str(key)[:80]!r} at {where}")
+            seen[key] = line
         return super().construct_mapping(node, deep=deep)
 
 

@@ -1,0 +1,364 @@
+"""Issue 14 regression tests: every example of the hostile-input report, and what the
+same classes turned up when every place where input enters was read.
+
+Each bad input must give exit status 2 (3 for a failed mathematical assumption) and
+one error line that names the key or the file; exit status 4 means a bug and no input
+may reach it. The references are the issue's own examples, the YAML 1.2 specification
+(integers, booleans) and the file contracts.
+"""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+from conftest import ROOT, write_config
+
+from phsdesign import files
+from phsdesign.cli import app
+from phsdesign.errors import ConfigError
+from phsdesign.spec.config import load_config, safe_load
+from phsdesign.spec.expr import compile_expression
+
+BEAM = ROOT / "configs" / "beam.yaml"
+
+
+def one_line(result, status, *fragments):
+    """Exit ``status``, one line on stderr holding ``fragments``, no traceback, and no
+    'internal error' (exit 4 is a bug)."""
+    assert result.exit_code == status, (result.exit_code, result.stderr, result.stdout)
+    lines = [ln for ln in result.stderr.splitlines() if ln.strip()]
+    assert len(lines) == 1, result.stderr
+    assert "internal error" not in lines[0] and "Traceback" not in result.output
+    for f in fragments:
+        assert f in lines[0], lines[0]
+    assert len(lines[0]) <= 1000
+    return lines[0]
+
+
+def design_cli(runner, cfg, out, *extra):
+    return runner.invoke(app, ["design", str(cfg), "--out", str(out), "--no-plot", *extra])
+
+
+# ---------------------------------------------------------------- 1. never exit 4
+def test_deeply_nested_yaml(runner, tmp_path):
+    deep = "a:\n" + "".join(" " * i + "b:\n" for i in range(1, 400))
+    cfg = write_config(tmp_path, deep)
+    one_line(design_cli(runner, cfg, tmp_path / "o"), 2, str(cfg), "nest")
+    flow = write_config(tmp_path, "plant: " + "[" * 5000 + "]" * 5000, "flow.yaml")
+    one_line(design_cli(runner, flow, tmp_path / "o"), 2, "flow.yaml")
+
+
+@pytest.mark.parametrize("expr", ["-" * 990 + "1", " + ".join(["z"] * 100_000),
+                                  "z" + "**z" * 80, "(" * 300 + "z" + ")" * 300])
+def test_huge_expressions_name_the_key(runner, tmp_path, expr):
+    cfg = write_config(tmp_path, f'plant:\n  parameters:\n    T: "{expr}"\n')
+    one_line(design_cli(runner, cfg, tmp_path / "o"), 2, "plant.parameters.T")
+
+
+def test_expression_limits_direct():
+    with pytest.raises(ValueError, match="characters"):
+        compile_expression("z+" * 600 + "z")
+    with pytest.raises(ValueError, match="nesting"):
+        compile_expression("-" * 990 + "1")
+    f = compile_expression("(((((z)))))*2")  # parentheses are not nodes: allowed
+    assert f(np.array([1.5]))[0] == 3.0
+
+
+@pytest.mark.parametrize("dom, frag", [("[0, 1e-300]", "length"), ("[0, 1e300]", "length"),
+                                       ("[1e12, 1.0000000000001e12]", "length")])
+def test_degenerate_domains(runner, tmp_path, dom, frag):
+    cfg = write_config(tmp_path, f"plant:\n  domain: {dom}\n")
+    one_line(design_cli(runner, cfg, tmp_path / "o"), 2, "plant.domain", frag)
+
+
+def test_extreme_parameter_values(runner, tmp_path):
+    cfg = write_config(tmp_path, "plant:\n  parameters: {T: 1e300, rho: 1e-300}\n")
+    one_line(design_cli(runner, cfg, tmp_path / "o"), 2, "plant.parameters")
+
+
+def test_nan_in_design_K(runner, tmp_path):
+    np.save(tmp_path / "K.npy", np.full((2, 80), np.nan))
+    cfg = write_config(tmp_path, "design:\n  K: K.npy\n")
+    one_line(design_cli(runner, cfg, tmp_path / "o"), 2, "design.K", "finite")
+    np.save(tmp_path / "K.npy", np.array(["a"] * 160).reshape(2, 80))
+    one_line(design_cli(runner, cfg, tmp_path / "o"), 2, "design.K", "numeric")
+    (tmp_path / "K.npy").write_bytes(b"\x93NUMPY garbage")
+    one_line(design_cli(runner, cfg, tmp_path / "o"), 2, "design.K")
+
+
+@pytest.fixture
+def written(tmp_path, beam1):
+    folder = tmp_path / "d"
+    files.write_design(beam1, folder, plot=False, update_latest=False)
+    return folder
+
+
+def _tamper(folder, fn):
+    z = dict(np.load(folder / "design.npz"))
+    fn(z)
+    np.savez(folder / "design.npz", **z)
+
+
+@pytest.mark.parametrize("what, fn, frag", [
+    ("Qc negative definite", lambda z: z.__setitem__("Qc", -z["Qc"]), "Qc"),
+    ("Qc strings", lambda z: z.__setitem__("Qc", np.full(z["Qc"].shape, "a")), "Qc"),
+    ("NaN in Jc", lambda z: z["Jc"].__setitem__((0, 1), np.nan), "Jc"),
+    ("NaN in Bc", lambda z: z["Bc"].__setitem__((0, 0), np.nan), "Bc"),
+    ("Jc not skew", lambda z: z["Jc"].__setitem__((0, 1), z["Jc"][0, 1] + 1.0), "J"),
+    ("Rc tampered", lambda z: z.__setitem__("Rc", 1.5 * z["Rc"]), "R"),
+    ("Qc tampered", lambda z: z.__setitem__("Qc", 2.0 * z["Qc"]), ""),
+    ("object array", lambda z: z.__setitem__("alpha", np.array([None], dtype=object)), ""),
+])
+def test_tampered_design_files_exit_2(runner, written, what, fn, frag):
+    """A loaded design passes the checks that ``design`` applies before it writes one:
+    finite entries, Ac = (Jc - Rc) Qc, Jc skew, Rc and Qc positive definite, R_c =
+    alpha I. verify and simulate exit 2 naming the check."""
+    _tamper(written, fn)
+    for cmd in (["verify", str(written), "--no-plot"],
+                ["simulate", str(written), "--no-plot", "--t-end", "0.001"]):
+        one_line(runner.invoke(app, cmd), 2, "design.npz", frag)
+
+
+@pytest.mark.parametrize("content", [b"\x00\x01\xff\xfe", b"", b"a\nb\n", b"x" * 5000])
+def test_latest_pointer_junk(runner, tmp_path, monkeypatch, content):
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "results").mkdir()
+    (tmp_path / "results" / ".latest_design").write_bytes(content)
+    one_line(runner.invoke(app, ["verify"]), 2, ".latest_design")
+
+
+def test_latest_pointer_directory(runner, tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "results" / ".latest_design").mkdir(parents=True)
+    one_line(runner.invoke(app, ["verify"]), 2, ".latest_design")
+    one_line(runner.invoke(app, ["simulate"]), 2, ".latest_design")
+
+
+@pytest.mark.parametrize("jobs", ["-1", "0", "100000"])
+def test_sweep_jobs(runner, tmp_path, jobs):
+    r = runner.invoke(app, ["sweep", str(BEAM), "--grid", "design.R_c=1,2", "--jobs", jobs,
+                            "--out", str(tmp_path / "s")])
+    one_line(r, 2, "--jobs")
+
+
+# ---------------------------------------------------------------- output location
+def test_output_is_a_file_before_the_work(runner, tmp_path):
+    f = tmp_path / "afile"
+    f.write_text("keep me")
+    one_line(design_cli(runner, BEAM, f), 2, "--out", "file")
+    one_line(design_cli(runner, BEAM, f / "sub"), 2, "--out", "file")
+    assert f.read_text() == "keep me"
+
+
+def test_unwritable_output_before_the_work(runner, tmp_path):
+    # /proc refuses new entries even to root, so the probe fails for every user
+    r = design_cli(runner, BEAM, "/proc/phsdesign-test/out")
+    one_line(r, 2, "--out")
+    r = runner.invoke(app, ["discretize", str(BEAM), "--out", "/proc/phsdesign-test"])
+    one_line(r, 2, "--out")
+
+
+def test_design_refuses_a_foreign_folder(runner, tmp_path):
+    """A re-design replaces the whole folder, so a folder with files that are not a
+    phsdesign result is refused, not emptied."""
+    own = tmp_path / "mine"
+    own.mkdir()
+    (own / "thesis.tex").write_text("precious")
+    one_line(design_cli(runner, BEAM, own), 2, "--out", "thesis.tex")
+    assert (own / "thesis.tex").read_text() == "precious"
+
+
+# ---------------------------------------------------------------- 2. silent acceptance
+def test_duplicate_keys_name_both_lines(runner, tmp_path):
+    cfg = write_config(tmp_path, "plant:\n  n_c: 80\n  model: timoshenko\n  n_c: 40\n")
+    one_line(design_cli(runner, cfg, tmp_path / "o"), 2, "duplicate key 'n_c'",
+             "lines 2 and 4")
+    with pytest.raises(Exception, match="duplicate"):
+        safe_load("a: 1\nb: {c: 1, c: 2}\n")
+
+
+def test_merge_keys_are_not_duplicates():
+    data = safe_load("base: &b {x: 1, y: 2}\nother:\n  <<: *b\n  y: 3\n")
+    assert data["other"] == {"x": 1, "y": 3}
+
+
+@pytest.mark.parametrize("text, value", [
+    ("0120", 120), ("1:20", "1:20"), ("0o17", 15), ("0x1F", 31), ("-7", -7),
+    ("1e-5", 1e-5), ("3.", 3.0), (".5", 0.5), ("-1.5E3", -1500.0), ("yes", "yes"),
+    ("on", "on"), ("True", True), ("false", False), ("1_000", "1_000"), ("~", None),
+])
+def test_yaml_12_core_schema(text, value):
+    """YAML 1.2 core schema (spec section 10.3.2): no sexagesimal, no 0-prefixed octal,
+    only true/false as booleans."""
+    got = safe_load(f"a: {text}")["a"]
+    assert got == value and type(got) is type(value)
+
+
+def test_octal_looking_n_c_is_decimal(tmp_path):
+    cfg = write_config(tmp_path, "plant:\n  n_c: 0120\n")
+    assert load_config(cfg)["plant"]["n_c"] == 120
+    cfg = write_config(tmp_path, "plant:\n  n_c: 1:20\n")
+    with pytest.raises(ConfigError, match=r"plant\.n_c"):
+        load_config(cfg)
+
+
+def test_empty_verify_list(runner, tmp_path):
+    cfg = write_config(tmp_path, "verify:\n  n_c: []\n")
+    one_line(design_cli(runner, cfg, tmp_path / "o"), 2, "verify.n_c")
+
+
+def test_general_model_rejects_parameters(tmp_path):
+    text = (ROOT / "configs" / "general_string.yaml").read_text()
+    data = safe_load(text)
+    data["plant"]["parameters"] = {"T": 1.0}
+    import yaml
+
+    cfg = write_config(tmp_path, yaml.safe_dump(data))
+    with pytest.raises(ConfigError, match=r"plant\.parameters"):
+        load_config(cfg)
+    load_config(ROOT / "configs" / "general_string.yaml")  # the shipped one still loads
+
+
+@pytest.mark.parametrize("body, key", [
+    ("design:\n  K: K.npy\n  lqr: {R: 'x'}\n", "design.lqr.R"),
+    ("design:\n  K: K.npy\n  lqr: {R: -1}\n", "design.lqr.R"),
+    ("design:\n  K: K.npy\n  lqr: {R: .nan}\n", "design.lqr.R"),
+    ("design:\n  K: K.npy\n  lqr: {N: [[1, 2]]}\n", "design.lqr.N"),
+])
+def test_lqr_weights_checked_with_K(tmp_path, body, key):
+    np.save(tmp_path / "K.npy", np.zeros((2, 80)))
+    with pytest.raises(ConfigError, match=key.replace(".", r"\.")):
+        load_config(write_config(tmp_path, body))
+
+
+def test_float_n_c_names_the_type(tmp_path):
+    with pytest.raises(ConfigError) as e:
+        load_config(write_config(tmp_path, "plant:\n  n_c: 1e2\n"))
+    msg = str(e.value)
+    assert "integer" in msg and "float" in msg and "multiple of 4, found" not in msg
+
+
+def test_no_warnings_on_stderr():
+    """A run whose numerics overflow (RuntimeWarning inside numpy) still prints one line:
+    a subprocess, so that the interpreter's own warning machinery is what a user sees."""
+    cfg = ROOT / "configs" / "beam.yaml"
+    r = subprocess.run([sys.executable, "-m", "phsdesign", "design", str(cfg), "--set",
+                        "plant.parameters.T=10**400", "--out", "/tmp/phs-never"],
+                       capture_output=True, text=True, timeout=120)
+    assert r.returncode == 2
+    assert r.stderr.count("\n") == 1 and "Warning" not in r.stderr, r.stderr
+
+
+# ---------------------------------------------------------------- 5. resource limits
+def test_huge_n_c_is_refused_with_an_estimate(runner, tmp_path):
+    for n in (100_000, 20_000):
+        cfg = write_config(tmp_path, f"plant:\n  n_c: {n}\n")
+        line = one_line(design_cli(runner, cfg, tmp_path / "o"), 2, "plant.n_c", "GiB",
+                        "--force")
+        assert "estimated" in line
+    assert not (tmp_path / "o").exists()
+
+
+def test_verify_sweep_size_cap(runner, written):
+    r = runner.invoke(app, ["verify", str(written), "--sweep", "4:1000000000:4"])
+    one_line(r, 2, "--sweep", "1000")
+
+
+def test_verify_huge_nc_is_refused(runner, written):
+    r = runner.invoke(app, ["verify", str(written), "--nc", "4000000"])
+    one_line(r, 2, "--nc", "GiB")
+
+
+def test_time_limit_from_the_environment(runner, written, monkeypatch):
+    """PHSDESIGN_MAX_SECONDS lowers the time limit; --force lifts it."""
+    monkeypatch.setenv("PHSDESIGN_MAX_SECONDS", "1e-6")
+    one_line(runner.invoke(app, ["verify", str(written), "--no-plot"]), 2, "--nc")
+    r = runner.invoke(app, ["verify", str(written), "--no-plot", "--force"])
+    assert r.exit_code == 0, r.stderr
+
+
+def test_alias_bomb(runner, tmp_path):
+    lines = ["a0: &a0 [x, x, x, x, x, x, x, x, x, x]"]
+    lines += [f"a{i}: &a{i} [" + ", ".join([f"*a{i - 1}"] * 10) + "]" for i in range(1, 9)]
+    cfg = write_config(tmp_path, "\n".join(lines) + "\n")
+    assert cfg.stat().st_size < 1000
+    line = one_line(design_cli(runner, cfg, tmp_path / "o"), 2, "values")
+    assert len(line) < 400
+
+
+def test_dev_zero_and_large_files(runner, tmp_path):
+    one_line(design_cli(runner, "/dev/zero", tmp_path / "o"), 2, "/dev/zero")
+    big = tmp_path / "big.yaml"
+    big.write_text("# " + "x" * (2 << 20) + "\n")
+    one_line(design_cli(runner, big, tmp_path / "o"), 2, "big.yaml", "KiB")
+
+
+def test_long_error_lines_are_cut(runner, tmp_path):
+    cfg = write_config(tmp_path, "plant:\n  model: " + "m" * 100_000 + "\n")
+    line = one_line(design_cli(runner, cfg, tmp_path / "o"), 2, "plant.model")
+    assert len(line) < 1000
+
+
+# ---------------------------------------------------------------- 6. names
+@pytest.mark.parametrize("name", ["../../x", "/tmp/x", "a/b", "..", ".hidden", "x" * 65,
+                                  "a\\b", "tab\tname"])
+def test_name_is_a_name(runner, tmp_path, monkeypatch, name):
+    monkeypatch.chdir(tmp_path)
+    cfg = write_config(tmp_path, f"name: {json.dumps(name)}\n")
+    one_line(runner.invoke(app, ["design", str(cfg), "--no-plot"]), 2, "name")
+    assert not (tmp_path / "results").exists() or not any(
+        p.name == "design.npz" for p in tmp_path.rglob("*"))
+
+
+# ---------------------------------------------------------------- 7. scriptable CLI
+def test_json_on_every_command(runner, tmp_path, written):
+    """--json prints one JSON document on stdout: the command, its exit status, the
+    files written and the JSON summaries among them."""
+    out = tmp_path / "j"
+    cases = [
+        ["discretize", str(BEAM), "--out", str(tmp_path / "p")],
+        ["design", str(BEAM), "--out", str(out), "--no-plot"],
+        ["verify", str(written), "--no-plot"],
+        ["simulate", str(written), "--no-plot", "--t-end", "0.002", "--nc", "80"],
+        ["reduce", str(written), "--order", "8", "--nc", "80", "--no-plot", "--out",
+         str(tmp_path / "r")],
+        ["digital", str(written), "--dt", "1e-5", "--nc", "80", "--no-plot"],
+    ]
+    for cmd in cases:
+        r = runner.invoke(app, [*cmd, "--json"])
+        doc = json.loads(r.stdout)
+        assert doc["command"] == cmd[0] and doc["exit_status"] == r.exit_code
+        assert r.exit_code in (0, 1)
+        assert all(isinstance(p, str) for p in doc["files"])
+        if cmd[0] != "discretize":
+            assert doc["summaries"], cmd
+    doc = json.loads(runner.invoke(app, ["design", str(BEAM), "--out", str(out), "--json",
+                                         "--no-plot"]).stdout)
+    assert doc["summaries"]["design"]["n_c"] == 80
+    assert str(out / "design.npz") in doc["files"]  # the published path, not the staging one
+
+
+def test_json_error(runner, tmp_path):
+    cfg = write_config(tmp_path, "plant:\n  n_c: 81\n")
+    r = runner.invoke(app, ["design", str(cfg), "--out", str(tmp_path / "o"), "--json"])
+    assert r.exit_code == 2
+    doc = json.loads(r.stdout)
+    assert doc["exit_status"] == 2 and "plant.n_c" in doc["error"]
+
+
+def test_quiet_prints_only_errors(runner, tmp_path, written):
+    r = runner.invoke(app, ["verify", str(written), "--no-plot", "--quiet"])
+    assert r.exit_code == 0 and r.stdout == "" and r.stderr == ""
+    cfg = write_config(tmp_path, "plant:\n  n_c: 81\n")
+    one_line(runner.invoke(app, ["design", str(cfg), "--quiet"]), 2, "plant.n_c")
+
+
+def test_every_command_has_json_and_quiet(runner):
+    for cmd in ("discretize", "design", "verify", "simulate", "reduce", "digital", "exact",
+                "robust", "sweep", "paper"):
+        r = runner.invoke(app, [cmd, "--help"])
+        assert "--json" in r.stdout and "--quiet" in r.stdout, cmd
