@@ -362,3 +362,21 @@ def test_every_command_has_json_and_quiet(runner):
                 "robust", "sweep", "paper"):
         r = runner.invoke(app, [cmd, "--help"])
         assert "--json" in r.stdout and "--quiet" in r.stdout, cmd
+
+
+def test_a_failing_certificate_has_its_own_verdict(beam1, monkeypatch):
+    """A port-Hamiltonian controller whose certificate fails is not reported as having
+    none ('stable (eigenvalues; no certificate)' was printed before)."""
+    from phsdesign.analysis import verify as V
+
+    real = V.certificate
+
+    def failing(plant, ctrl):
+        c = dict(real(plant, ctrl))
+        c["holds"] = False
+        return c
+
+    monkeypatch.setattr(V, "certificate", failing)
+    r = V.verify(beam1, 120, with_passivity=False)
+    assert r.verdict == V.VERDICT_EIG_CERT_FAILS and r.exit_status == 0
+    assert r.verdict in V.VERDICTS

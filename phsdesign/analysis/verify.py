@@ -34,7 +34,11 @@ Verdicts (``LoopResult.verdict``, :data:`VERDICTS`):
 - without a certificate (no port-Hamiltonian form, or a discrete controller):
   ``stable (eigenvalues; no certificate)``, or ``undetermined (no certificate;
   eigenvalues at noise level)`` (``... eigenvalues only in a band)`` in sparse mode
-  when the band is clear but the rest of the spectrum was not computed).
+  when the band is clear but the rest of the spectrum was not computed);
+- with a certificate that fails (a port-Hamiltonian controller whose Lyapunov
+  inequality is violated beyond its tolerance: a controller file from elsewhere, or a
+  plant it does not suit): ``stable (eigenvalues; the certificate fails)`` or
+  ``undetermined (the certificate fails; eigenvalues at noise level)``.
 
 The exit status (:attr:`VerifyResult.exit_status`) is 0 when the controller's verdict
 starts with ``stable`` and 1 otherwise; the baseline never changes it (it is expected
@@ -85,8 +89,12 @@ VERDICT_UNSTABLE = "unstable"
 VERDICT_EIG_ONLY = "stable (eigenvalues; no certificate)"
 VERDICT_UNDETERMINED = "undetermined (no certificate; eigenvalues at noise level)"
 VERDICT_UNDETERMINED_BAND = "undetermined (no certificate; eigenvalues only in a band)"
+VERDICT_EIG_CERT_FAILS = "stable (eigenvalues; the certificate fails)"
+VERDICT_UNDETERMINED_CERT_FAILS = "undetermined (the certificate fails; eigenvalues at " \
+    "noise level)"
 VERDICTS = (VERDICT_STABLE, VERDICT_CERT_ONLY, VERDICT_UNSTABLE, VERDICT_EIG_ONLY,
-            VERDICT_UNDETERMINED, VERDICT_UNDETERMINED_BAND)
+            VERDICT_UNDETERMINED, VERDICT_UNDETERMINED_BAND, VERDICT_EIG_CERT_FAILS,
+            VERDICT_UNDETERMINED_CERT_FAILS)
 
 
 def check_size(cfg, n_c, key="n_c (--nc)") -> int:
@@ -182,6 +190,8 @@ def decide(spec: Spectrum, cert: dict | None) -> str:
     eig_stable = spec.upper < 0 and spec.method == "dense"
     if cert is not None and cert["holds"]:
         return VERDICT_STABLE if eig_stable else VERDICT_CERT_ONLY
+    if cert is not None:  # a certificate was computed and fails
+        return VERDICT_EIG_CERT_FAILS if eig_stable else VERDICT_UNDETERMINED_CERT_FAILS
     if eig_stable:
         return VERDICT_EIG_ONLY
     return VERDICT_UNDETERMINED_BAND if spec.method == "sparse" and spec.upper < 0 \
