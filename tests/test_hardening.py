@@ -380,3 +380,19 @@ def test_a_failing_certificate_has_its_own_verdict(beam1, monkeypatch):
     r = V.verify(beam1, 120, with_passivity=False)
     assert r.verdict == V.VERDICT_EIG_CERT_FAILS and r.exit_status == 0
     assert r.verdict in V.VERDICTS
+
+
+@pytest.mark.parametrize("band", ["nan", "-5", "inf"])
+def test_verify_band_checked_in_dense_mode_too(runner, written, band):
+    r = runner.invoke(app, ["verify", str(written), "--band", band, "--no-plot"])
+    one_line(r, 2, "--band")
+
+
+def test_exact_band_beyond_the_limits(runner, written):
+    """A band of 1e30 rad/s asks for ~1e24 certified roots: refused with the estimate,
+    in exact and in verify --exact."""
+    one_line(runner.invoke(app, ["exact", str(written), "--band", "1e30", "--no-plot"]), 2,
+             "--band", "estimated")
+    r = runner.invoke(app, ["verify", str(written), "--exact", "--exact-band", "1e30",
+                            "--no-plot"])
+    one_line(r, 2, "--exact-band", "estimated")

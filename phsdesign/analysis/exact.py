@@ -55,6 +55,16 @@ REFINED = (100, 200, 400)
 
 
 # ------------------------------------------------------------------ inputs
+def check_band(band: float, w_design: float, key: str, force: bool = False):
+    """Refuse a band whose certified spectra would take too long (limits.check).
+    Measured: design 1's default band (181 open-loop and 221 closed-loop roots) takes
+    4.4 s, and the work grows with the number of roots, that is with the band."""
+    from .. import limits
+
+    limits.check(limits.Estimate(f"the exact spectra up to {band:.3g} rad/s", 200e6,
+                                 5.0 * band / (BAND_FACTOR * w_design)), key, force)
+
+
 def parse_omega(text: str) -> np.ndarray:
     """``lo:hi:n`` -> n log-spaced frequencies [rad/s]."""
     try:
@@ -272,7 +282,7 @@ def _load(target, config=None, overrides=()):
 
 def exact(target, config=None, overrides=(), omega=None, band: float | None = None,
           tol: float = DEFAULT_TOL, line: float = DEFAULT_LINE, sizes=None,
-          refined=REFINED) -> ExactResult:
+          refined=REFINED, force: bool = False) -> ExactResult:
     """``phsdesign exact``: the open-loop results for a config; with a design or a
     controller, also the closed loop with the PDE (module docstring)."""
     from ..controller import check_ports
@@ -301,6 +311,7 @@ def exact(target, config=None, overrides=(), omega=None, band: float | None = No
         band = BAND_FACTOR * w_design
     if not (np.isfinite(band) and band > 0):
         raise ConfigError("--band", "a positive frequency [rad/s]", repr(band))
+    check_band(band, w_design, "--band", force)
     if omega is None:  # a decade below the lowest mode up to the band
         omega = np.geomspace(0.1 * float(w_model.min()), band, 2000)
     omega = np.asarray(omega, float)

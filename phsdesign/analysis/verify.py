@@ -422,7 +422,7 @@ def low_band_decay(loop: LoopResult, w_max: float) -> dict | None:
 def verify(source, n_c: int, baseline=None, method: str = "auto", band: tuple | None = None,
            config=None, overrides=(), with_passivity=True,
            baseline_passivity: PassivityResult | None = None,
-           exact: bool | float = False) -> VerifyResult:
+           exact: bool | float = False, force: bool = False) -> VerifyResult:
     """Verify a controller on the plant of total state dimension ``n_c``.
 
     Parameters
@@ -465,10 +465,12 @@ def verify(source, n_c: int, baseline=None, method: str = "auto", band: tuple | 
     n_c = check_size(cfg, n_c)
     meth = pick_method(method, n_c + ctrl.n, ctrl.discrete)
     w_design = design_frequency(design_model(src, cfg, config, overrides))
-    if meth == "sparse":
-        band = (0.0, 2.0 * w_design) if band is None else tuple(float(b) for b in band)
+    if band is not None:
+        band = tuple(float(b) for b in band)
         if not (len(band) == 2 and 0 <= band[0] < band[1] and np.isfinite(band[1])):
             raise ConfigError("band (--band)", "0 <= lo < hi (rad/s)", repr(band))
+    if meth == "sparse" and band is None:
+        band = (0.0, 2.0 * w_design)
     bl_ctrl, info = baseline_controller(src, cfg, baseline)
     if bl_ctrl is not None and info is None:
         info = bl_ctrl.info.get("lqg")
@@ -508,13 +510,14 @@ def verify(source, n_c: int, baseline=None, method: str = "auto", band: tuple | 
     ex = None
     if exact:
         from ..plant.exact import exact_plant
-        from .exact import BAND_FACTOR
+        from .exact import BAND_FACTOR, check_band
         from .pde_spectrum import pde_loop, pde_loop_summary
 
         t0 = time.perf_counter()
         wb = BAND_FACTOR * w_design if exact is True else float(exact)
         if not (np.isfinite(wb) and wb > 0):
             raise ConfigError("--exact", "a positive band [rad/s]", repr(exact))
+        check_band(wb, w_design, "--exact-band", force)
         seeds = loop.spectrum.eig if not loop.discrete else ()
         ex = pde_loop_summary(*pde_loop(exact_plant(cfg), ctrl, wb, w_design, seeds))
         t["exact"] = time.perf_counter() - t0

@@ -7,7 +7,7 @@ from pathlib import Path
 
 import typer
 
-from ._common import ConfigOpt, PlantSetOpt, command, say
+from ._common import ConfigOpt, ForceOpt, PlantSetOpt, command, say
 
 
 @command("exact")
@@ -33,6 +33,7 @@ def exact_cmd(
                                     "design's or controller's folder; for a config "
                                     "results/<name>)."),
     no_plot: bool = typer.Option(False, "--no-plot", help="Skip the figures."),
+    force: bool = ForceOpt,
 ):
     """Verify against the PDE itself: exact transfer matrix, exact spectrum with a
     certificate that no eigenvalue is missing, convergence of the discretization, range
@@ -57,7 +58,7 @@ def exact_cmd(
         _files.check_output_dir(out)
     res = X.exact(target if is_cfg else src, config=config, overrides=set_ or (),
                   omega=None if omega is None else X.parse_omega(omega), band=band,
-                  tol=tol, line=line)
+                  tol=tol, line=line, force=force)
     ol = res.open_loop
     say(f"{res.name}: exact {res.model} plant ({'lossless' if res.lossless else 'damped'}"
         f"), band Im <= {ol.w_max:.4g} rad/s")

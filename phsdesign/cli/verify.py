@@ -149,7 +149,7 @@ def verify_cmd(
                      with_passivity=pas if pas is not None else True,
                      baseline_passivity=bpas,
                      exact=(exact_band if exact_band is not None else True) if exact
-                     else False)
+                     else False, force=force)
         pas, bpas = r.passivity, r.baseline_passivity
         files_ = V.write_result(r, outdir, plot=not no_plot)
         for line in _verify_lines(r):
