@@ -396,3 +396,18 @@ def test_exact_band_beyond_the_limits(runner, written):
     r = runner.invoke(app, ["verify", str(written), "--exact", "--exact-band", "1e30",
                             "--no-plot"])
     one_line(r, 2, "--exact-band", "estimated")
+
+
+@pytest.mark.parametrize("weights", ["design.lqr.Q=1e300", "design.lqr.R=1e-300"])
+def test_lqr_solver_failure_is_exit_3_on_one_line(runner, tmp_path, weights):
+    """slycot's SlycotArithmeticError (a multi-line message) reached exit 4."""
+    r = runner.invoke(app, ["design", str(BEAM), "--set", weights, "--out",
+                            str(tmp_path / "o"), "--no-plot"])
+    one_line(r, 3, "LQR")
+
+
+@pytest.mark.parametrize("override", ["=5", "a..b=1", "plant.=3"])
+def test_override_with_empty_key_parts(runner, tmp_path, override):
+    r = runner.invoke(app, ["design", str(BEAM), "--set", override, "--out",
+                            str(tmp_path / "o")])
+    one_line(r, 2, "override")

@@ -85,6 +85,7 @@ def _summaries(paths) -> dict:
 
 
 def _error(code: int, text: str, written):
+    text = " ".join(text.split())  # one line, whatever a solver's message holds
     text = text if len(text) <= MAX_ERROR_LINE else shorten(text, MAX_ERROR_LINE)
     log.error(text)
     if ui.json:

@@ -21,7 +21,7 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-from ..errors import ConfigError
+from ..errors import ConfigError, shorten
 from ..limits import MAX_SIZES
 from .expr import ExpressionError, compile_expression
 
@@ -350,6 +350,9 @@ def parse_override(text: str):
     if "=" not in text:
         raise ConfigError(f"override {text!r}", "KEY=VALUE with a dotted key", text)
     key, _, raw = text.partition("=")
+    if any(not part.strip() for part in key.split(".")):
+        raise ConfigError(f"override {shorten(text, 60)!r}", "KEY=VALUE with a dotted key "
+                          "of non-empty names (plant.n_c=160)", repr(key))
     if len(text) > MAX_OVERRIDE_CHARS:
         raise ConfigError(f"override {text[:40]}...", f"at most {MAX_OVERRIDE_CHARS} "
                           "characters", f"{len(text)}")

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..errors import AssumptionError, ConfigError
+from ..errors import AssumptionError, ConfigError, SolverError
 
 
 def spectral_abscissa(M: np.ndarray) -> float:
@@ -21,8 +21,19 @@ def lqr_gain(A, B, Q, R, N=None) -> np.ndarray:
     import control
 
     args = (A, B, Q, R) if N is None else (A, B, Q, R, N)
-    K, _, _ = control.lqr(*args)
-    return np.asarray(K, dtype=float)
+    try:
+        K, _, _ = control.lqr(*args)
+    except (ArithmeticError, np.linalg.LinAlgError, ValueError) as exc:
+        # slycot's SlycotArithmeticError (an ArithmeticError) or scipy's failure: the
+        # weights give a Riccati equation the solver cannot order or solve
+        msg = " ".join(str(exc).split()) or type(exc).__name__
+        raise SolverError(f"LQR (control.lqr) found no stabilizing solution for the "
+                          f"weights design.lqr: {msg}") from None
+    K = np.asarray(K, dtype=float)
+    if not np.all(np.isfinite(K)):
+        raise SolverError("LQR (control.lqr) returned a gain with inf or nan entries for "
+                          "the weights design.lqr")
+    return K
 
 
 #: A matrix counts as Hurwitz only when its spectral abscissa is below

@@ -35,9 +35,9 @@ def lqg_controller(cfg: dict, model: PHSystem, K: np.ndarray) -> tuple[Controlle
     A, B, C = model.A, model.B, model.C
     try:
         S = sla.solve_continuous_are(A.T, C.T, Q, R)
-    except (np.linalg.LinAlgError, ValueError) as exc:
+    except (np.linalg.LinAlgError, ValueError, ArithmeticError) as exc:
         raise SolverError(f"LQG baseline: the dual LQR Riccati equation has no solution "
-                          f"({exc})") from None
+                          f"({' '.join(str(exc).split())})") from None
     L = S @ C.T @ np.linalg.inv(R)
     a = float(np.linalg.eigvals(A - L @ C).real.max())
     info = {"Q": qv, "R": rv, "Q_key": qkey, "R_key": rkey, "spectral_abscissa_A_LC": a}
