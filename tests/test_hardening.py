@@ -411,3 +411,19 @@ def test_override_with_empty_key_parts(runner, tmp_path, override):
     r = runner.invoke(app, ["design", str(BEAM), "--set", override, "--out",
                             str(tmp_path / "o")])
     one_line(r, 2, "override")
+
+
+def test_json_on_the_batch_and_exact_commands(runner, tmp_path, written):
+    cases = [
+        ["robust", str(written), "--samples", "2", "--nc", "80", "--jobs", "1", "--no-plot",
+         "--out", str(tmp_path / "rb")],
+        ["sweep", str(BEAM), "--grid", "design.R_c=10", "--jobs", "1", "--out",
+         str(tmp_path / "sw")],
+        ["exact", str(ROOT / "configs" / "wave.yaml"), "--no-plot", "--out",
+         str(tmp_path / "ex")],
+    ]
+    for cmd in cases:
+        r = runner.invoke(app, [*cmd, "--json"])
+        doc = json.loads(r.stdout)
+        assert doc["command"] == cmd[0] and doc["exit_status"] == r.exit_code == 0, r.stderr
+        assert doc["summaries"], cmd
