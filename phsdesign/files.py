@@ -61,7 +61,7 @@ def atomic_write_bytes(path, data: bytes) -> Path:
     if key in _LOADED:
         with folder_lock(path.parent, exclusive=False):
             try:
-                same = _identity(path.parent) == _LOADED[key]
+                same = _identity(path.parent) == _LOADED[key][1]
             except OSError:
                 same = False
             if not same:
@@ -266,6 +266,26 @@ def _identity(folder: Path):
     return (st.st_dev, st.st_ino)
 
 
+def _remember(folder: Path, ident=None):
+    """Record ``folder`` as loaded (or written) by this process. An open handle on it
+    is kept: while it is open the file system cannot give the folder's inode number to
+    a new folder (ext4 does reuse the numbers of deleted folders, so after two
+    re-designs a bare number could match again)."""
+    key = str(Path(folder).resolve())
+    try:
+        fd = os.open(folder, os.O_RDONLY | getattr(os, "O_DIRECTORY", 0))
+    except OSError:
+        return
+    st = os.fstat(fd)
+    if ident is not None and ident != (st.st_dev, st.st_ino):
+        os.close(fd)  # replaced since it was read: the next write will be refused
+        fd = None
+    old = _LOADED.pop(key, None)
+    if old is not None and old[0] is not None:
+        os.close(old[0])
+    _LOADED[key] = (fd, ident if ident is not None else (st.st_dev, st.st_ino))
+
+
 def _lock_path(out: Path, kind: str) -> Path:
     # beside the folder, not in it: the folder itself is swapped by a re-design
     return out.parent / f".{out.name}.{kind}"
@@ -298,8 +318,8 @@ def folder_lock(out, exclusive: bool, wait: float = LOCK_WAIT_S, kind: str = "sw
                         who = ""
                     raise ConfigError(str(out), "a result folder no other phsdesign "
                                       "process is writing", "a folder locked by another "
-                                      f"process{f' (pid {who})' if who.isdigit() else ''} "
-                                      f"for {wait:g} s") from None
+                                      f"process{f' (pid {who})' if who.isdigit() else ''}"
+                                      + (f" for {wait:g} s" if wait > 0 else "")) from None
                 time.sleep(0.05)
         if exclusive:
             os.ftruncate(fd, 0)
@@ -390,8 +410,9 @@ class FolderTransaction:
         self._lock = folder_lock(out, exclusive=True, wait=0.0, kind="lock")
         self._lock.__enter__()
         try:
-            for old in out.parent.glob(f".{out.name}.staging-*"):
-                _rmtree(old)  # left by a killed writer: we hold the lock, none is live
+            for pattern in (f".{out.name}.staging-*", f".{out.name}.old-*"):
+                for old in out.parent.glob(pattern):
+                    _rmtree(old)  # left by a killed writer: we hold the lock, none is live
             self.stage = Path(tempfile.mkdtemp(dir=out.parent, prefix=f".{out.name}.staging-"))
             os.chmod(self.stage, 0o777 & ~_UMASK)
         except BaseException:
@@ -425,10 +446,7 @@ class FolderTransaction:
                 _rmtree(old)
         else:
             os.rename(stage, out)
-        try:
-            _LOADED[str(out.resolve())] = _identity(out)
-        except OSError:
-            pass
+        _remember(out)
         for rec in _RECORDERS:
             rec[:] = [out / Path(p).relative_to(stage) if _under(p, stage) else p
                       for p in rec]
@@ -572,7 +590,7 @@ def load_design_files(design=None) -> tuple[Path, dict, dict]:
                               f"a corrupt file ({type(exc).__name__}: {exc})") from None
         if _identity(p) == ident:
             break
-    _LOADED[str(p.resolve())] = ident
+    _remember(p, ident)
     return p, cfg, arrays
 
 
