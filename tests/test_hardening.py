@@ -427,3 +427,24 @@ def test_json_on_the_batch_and_exact_commands(runner, tmp_path, written):
         doc = json.loads(r.stdout)
         assert doc["command"] == cmd[0] and doc["exit_status"] == r.exit_code == 0, r.stderr
         assert doc["summaries"], cmd
+
+
+def test_progress_bar_only_on_a_terminal(monkeypatch):
+    """rich's bar is drawn on a terminal, and nothing at all on a pipe or with --quiet."""
+    import io
+
+    from phsdesign.cli import _common
+
+    class Tty(io.StringIO):
+        def isatty(self):
+            return True
+
+    for tty, quiet, drawn in ((True, False, True), (False, False, False), (True, True, False)):
+        buf = Tty() if tty else io.StringIO()
+        monkeypatch.setattr(sys, "stderr", buf)
+        _common.ui.quiet = quiet
+        with _common.progress("simulate x") as tick:
+            for k in range(5):
+                tick(k / 4)
+        assert ("simulate x" in buf.getvalue()) == drawn, (tty, quiet, buf.getvalue())
+    _common.ui.quiet = False
