@@ -8,7 +8,7 @@ PAPER_FAST ?=
 SWEEPS := $(wildcard configs/sweeps/*.yaml)
 SWEEP_OUT := $(patsubst configs/sweeps/%.yaml,results/sweeps/%/sweep.csv,$(SWEEPS))
 
-.PHONY: help paper demo test test-all bench sweep lint clean
+.PHONY: help paper demo test test-all fuzz bench sweep lint clean
 
 help:
 	@echo "make paper     - create $(VENV), install, reproduce every figure of the paper into results/paper"
@@ -16,6 +16,7 @@ help:
 	@echo "make demo      - create $(VENV), install, run 'phsdesign design configs/beam.yaml'"
 	@echo "make test      - install the test dependencies and run the fast test suite"
 	@echo "make test-all  - also run the slow tests (-m slow)"
+	@echo "make fuzz      - the hypothesis fuzz suite (tests/test_fuzz.py) with 50x the examples"
 	@echo "make sweep     - run every shipped sweep (configs/sweeps/*.yaml) into results/sweeps/"
 	@echo "make bench     - benchmark table (medians over repeated runs)"
 
@@ -37,6 +38,10 @@ test: $(STAMP)
 
 test-all: $(STAMP)
 	$(BIN)/python -m pytest -q -m "slow or not slow"
+
+# the fuzz suite with many more (randomly seeded) examples than `make test` runs
+fuzz: $(STAMP)
+	PHSDESIGN_FUZZ=1 $(BIN)/python -m pytest -q tests/test_fuzz.py
 
 # one rule per shipped sweep file, so `make -j sweep` runs them side by side
 sweep: $(SWEEP_OUT)

@@ -27,6 +27,7 @@ python-control.
 
 from __future__ import annotations
 
+import os
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -214,14 +215,27 @@ def _rel(X, Y) -> float:
     return float(np.linalg.norm(X - Y) / max(np.linalg.norm(Y), 1e-300))
 
 
+#: Largest entry a controller file may hold: products of two such entries (A_c x,
+#: (J_c - R_c) Q_c) must stay finite, and LAPACK's eigensolvers fail to converge on
+#: matrices near the float range (found by the fuzz suite with 1e308 on a diagonal).
+MAX_ENTRY = 1e150
+
+
+def _check_entries(X, k: str, where: str):
+    if not np.all(np.isfinite(X)):
+        raise ConfigError(where, f"finite entries in {k}", "inf or nan")
+    if X.size and float(np.abs(X).max()) > MAX_ENTRY:
+        raise ConfigError(where, f"entries of {k} of magnitude at most {MAX_ENTRY:g}",
+                          f"{float(np.abs(X).max()):.3g}")
+
+
 def check(ctrl: Controller, where: str) -> Controller:
     """The consistency checks a reader relies on; ConfigError naming ``where`` and the
     failed check. Finite entries and dt >= 0 always; for a port-Hamiltonian form also
     J_c skew, R_c symmetric >= 0, Q_c symmetric > 0, A_c = (J_c - R_c) Q_c, B_y = B_c,
     C_c = B_c^T Q_c and D_c = 0."""
     for k in ("Ac", "By", "Br", "Cc", "Dc", "Dr"):
-        if not np.all(np.isfinite(getattr(ctrl, k))):
-            raise ConfigError(where, f"finite entries in {k}", "inf or nan")
+        _check_entries(getattr(ctrl, k), k, where)
     if not (np.isfinite(ctrl.dt) and ctrl.dt >= 0):
         raise ConfigError(where, "dt = 0 (continuous) or a sample time > 0", repr(ctrl.dt))
     ph = ctrl.ph
@@ -233,8 +247,7 @@ def check(ctrl: Controller, where: str) -> Controller:
         if X.shape != shp:
             raise ConfigError(where, f"{k} of shape {shp} (the controller order and "
                               f"ports)", f"shape {X.shape}")
-        if not np.all(np.isfinite(X)):
-            raise ConfigError(where, f"finite entries in {k}", "inf or nan")
+        _check_entries(X, k, where)
     if ctrl.discrete:
         raise ConfigError(where, "a port-Hamiltonian form only for a continuous "
                           "controller (dt = 0)", f"dt = {ctrl.dt:g} with Jc, Rc, Qc, Bc")
@@ -362,6 +375,51 @@ def from_arrays(z, where: str, info: dict | None = None) -> Controller:
     return check(ctrl, where)
 
 
+class MatReaderCrash(RuntimeError):
+    pass
+
+
+def _loadmat_isolated(path, loadmat) -> dict:
+    """``loadmat(path)`` in a forked child process. scipy's MAT reader (C code) crashes
+    with a segmentation fault on some corrupt headers (found by the fuzz suite: single
+    bytes changed in a controller.mat); in a child, a crash is an error, not the end of
+    phsdesign. The child sends the variables back pickled (our own serialization of the
+    arrays it read, never bytes from the file). Without fork: in this process."""
+    import pickle
+
+    if not hasattr(os, "fork"):
+        return loadmat(path)
+    r, w = os.pipe()
+    pid = os.fork()
+    if pid == 0:  # the child: read, send, exit without running any cleanup of the parent
+        code = 0
+        try:
+            os.close(r)
+            try:
+                payload = ("ok", {k: v for k, v in loadmat(path).items()
+                                  if not k.startswith("__")})
+            except Exception as exc:
+                payload = ("error", f"{type(exc).__name__}: {exc}")
+            with os.fdopen(w, "wb") as f:
+                f.write(pickle.dumps(payload, protocol=pickle.HIGHEST_PROTOCOL))
+        except BaseException:
+            code = 1
+        finally:
+            os._exit(code)
+    os.close(w)
+    with os.fdopen(r, "rb") as f:
+        data = f.read()
+    _, status = os.waitpid(pid, 0)
+    if not data:
+        sig = os.WTERMSIG(status) if os.WIFSIGNALED(status) else None
+        raise MatReaderCrash("the MAT reader crashed on this file"
+                             + (f" (signal {sig})" if sig else ""))
+    kind, value = pickle.loads(data)  # written by our own child above
+    if kind == "error":
+        raise ValueError(value)
+    return value
+
+
 def from_mat(path) -> Controller:
     """A controller from a MATLAB .mat file holding the variables A B C D (G_c: y -> y_c,
     so that u = r - G_c y) and optionally Ts (sample time; 0 or absent: continuous) and
@@ -371,7 +429,7 @@ def from_mat(path) -> Controller:
 
     where = str(path)
     try:
-        z = scipy.io.loadmat(path)
+        z = _loadmat_isolated(path, scipy.io.loadmat)
     except Exception as exc:  # scipy raises ValueError, TypeError, MatReadError
         raise ConfigError(where, "a MATLAB .mat file (v5/v7; save('k.mat','A','B','C','D'))",
                           f"an unreadable file ({type(exc).__name__}: {exc})") from None

@@ -448,3 +448,65 @@ def test_progress_bar_only_on_a_terminal(monkeypatch):
                 tick(k / 4)
         assert ("simulate x" in buf.getvalue()) == drawn, (tty, quiet, buf.getvalue())
     _common.ui.quiet = False
+
+
+# ---------------------------------------------------------------- found by the fuzz suite
+@pytest.mark.parametrize("doc", [
+    {"design": {"riccati": {"rtol": 2 ** 64}}},
+    {"plant": {"parameters": {"T": 10 ** 400}}},
+    {"design": {"lqr": {"Q": 10 ** 400}}},
+    {"design": {"lqr": {"R": [10 ** 400, 1]}}},
+    {"plant": {"damping": {"kelvin_voigt": {"shear": 1e300}}}},
+    {"plant": {"damping": {"viscous": {"momentum": 10 ** 400}}}},
+])
+def test_big_integers_and_huge_values(doc):
+    from phsdesign.spec.config import resolve
+
+    with pytest.raises(ConfigError):
+        resolve(doc)
+
+
+def test_deep_dotted_override():
+    from phsdesign.spec.config import apply_overrides
+
+    cfg = load_config(BEAM)
+    for key in ("plant.damping" + ".x" * 500, "name" + ".x" * 1000):
+        with pytest.raises(ConfigError, match="parts"):
+            apply_overrides(cfg, [f"{key}=1"])
+
+
+@pytest.mark.parametrize("name", ["1E0", "0E0", "1e-5", "0o17", "0120", "yes", "3.", "true"])
+def test_names_that_look_like_numbers_round_trip(tmp_path, name):
+    """config.yaml is read back under YAML 1.2: the writer must quote what either YAML
+    1.1 or 1.2 would take for a number (a design named 1e-5 could not be loaded again)."""
+    from phsdesign.spec.config import dump_yaml, read_yaml, resolve
+
+    cfg = resolve({"name": name})
+    p = tmp_path / "c.yaml"
+    p.write_text(dump_yaml(cfg))
+    assert resolve(read_yaml(p), check_files=False) == cfg
+
+
+@pytest.mark.parametrize("key, value", [("Rc", 1e308), ("Rc", -1e308), ("Qc", -1e308)])
+def test_huge_entries_in_a_design_file(runner, written, key, value):
+    """LAPACK's eigensolvers did not converge on these (LinAlgError, exit 4)."""
+    _tamper(written, lambda z: z[key].__setitem__((-1, -1), value))
+    one_line(runner.invoke(app, ["verify", str(written), "--no-plot"]), 2, key)
+
+
+def test_corrupt_mat_file_does_not_crash(runner, tmp_path):
+    """scipy's MAT reader dies with SIGSEGV on this one-byte corruption; the reader runs
+    in a forked child, so phsdesign exits 2."""
+    import scipy.io
+
+    p = tmp_path / "k.mat"
+    scipy.io.savemat(p, {"A": np.ones((1, 1)), "B": np.ones((1, 1)), "C": np.ones((1, 1)),
+                         "D": np.zeros((1, 1))})
+    data = bytearray(p.read_bytes())
+    data[176] = 0xFF
+    p.write_bytes(bytes(data))
+    r = subprocess.run([sys.executable, "-m", "phsdesign", "verify", str(p), "--config",
+                        str(ROOT / "configs" / "wave.yaml")], capture_output=True, text=True,
+                       timeout=120)
+    assert r.returncode == 2, (r.returncode, r.stderr)
+    assert r.stderr.count("\n") == 1 and "k.mat" in r.stderr

@@ -119,8 +119,12 @@ def _number(v, key, positive=False, integer=False, allow_none=False):
                           f"{_type_name(v)} {v!r}")
     if integer and int(v) != v:
         raise ConfigError(key, "an integer", repr(v))
-    if not np.isfinite(v):
-        raise ConfigError(key, "a finite number", repr(v))
+    try:
+        finite = np.isfinite(float(v))
+    except OverflowError:  # an int beyond the float range
+        finite = False
+    if not finite:
+        raise ConfigError(key, "a finite number", shorten(repr(v), 40))
     if positive and v <= 0:
         raise ConfigError(key, "a positive number", repr(v))
     return int(v) if integer else float(v)
@@ -141,7 +145,11 @@ def parameter_function(value, key):
     if isinstance(value, bool):
         raise ConfigError(key, "a number or an expression of z", f"bool {value!r}")
     if isinstance(value, (int, float)):
-        v = float(value)
+        try:
+            v = float(value)
+        except OverflowError:
+            raise ConfigError(key, "a number in the float range",
+                              f"an integer of {len(str(value))} digits") from None
         return lambda z: np.full(np.shape(z), v)
     if isinstance(value, str):
         try:
@@ -167,7 +175,7 @@ def weight_matrix(value, n, key, definite=False, allow_none=False, build=True):
                           f"{_type_name(value)} {value!r}")
     try:
         M = np.asarray(value, dtype=float)
-    except (TypeError, ValueError):
+    except (TypeError, ValueError, OverflowError):
         raise ConfigError(key, "a number, a list or a matrix of numbers",
                           f"{value!r}") from None
     if M.ndim <= 1:
@@ -350,6 +358,9 @@ def parse_override(text: str):
     if "=" not in text:
         raise ConfigError(f"override {text!r}", "KEY=VALUE with a dotted key", text)
     key, _, raw = text.partition("=")
+    if key.count(".") >= MAX_CONFIG_DEPTH:
+        raise ConfigError(f"override {shorten(text, 60)!r}", f"a dotted key of at most "
+                          f"{MAX_CONFIG_DEPTH} parts", f"{key.count('.') + 1} parts")
     if any(not part.strip() for part in key.split(".")):
         raise ConfigError(f"override {shorten(text, 60)!r}", "KEY=VALUE with a dotted key "
                           "of non-empty names (plant.n_c=160)", repr(key))
@@ -596,6 +607,10 @@ def _resolve_damping(raw, model, zs):
                 i = int(np.argmin(vals))
                 raise ConfigError(key, "a value >= 0 everywhere on the domain",
                                   f"{vals[i]:.4g} at z = {zs[i]:.4g}")
+            if vals.max() > MAX_PARAMETER:
+                i = int(np.argmax(vals))
+                raise ConfigError(key, f"values at most {MAX_PARAMETER:g} (choose units)",
+                                  f"{vals[i]:.4g} at z = {zs[i]:.4g}")
             out[kind][k] = float(v) if isinstance(v, (int, float)) else v
     return out
 
@@ -617,7 +632,7 @@ def _resolve_general(raw, d):
     for k in ("P1", "P0", "G0"):
         try:
             M = np.asarray(raw[k], dtype=float)
-        except (TypeError, ValueError):
+        except (TypeError, ValueError, OverflowError):
             raise ConfigError(f"plant.{k}", f"a {n}x{n} matrix of numbers", repr(raw[k])) from None
         if M.shape != (n, n):
             raise ConfigError(f"plant.{k}", f"a {n}x{n} matrix", f"shape {M.shape}")
@@ -704,7 +719,7 @@ def _weight_type(v, key, definite=False):
                           f"{_type_name(v)} {v!r}")
     try:
         M = np.asarray(v, dtype=float)
-    except (TypeError, ValueError):
+    except (TypeError, ValueError, OverflowError):
         raise ConfigError(key, "a number, a list or a matrix of numbers", repr(v)) from None
     if M.ndim > 2:
         raise ConfigError(key, "a number, a diagonal list or a matrix",
@@ -836,8 +851,27 @@ def build_plant(cfg: dict, n_c: int | None = None, sparse: bool = False):
     nv = n_variables(plant)
     n_c = plant["n_c"] if n_c is None else n_c
     n_c = check_state_size(n_c, nv, plant["model"], "n_c", integral_float=True)
-    return discretize(build_pde(plant), n_c // nv, sparse=sparse)
+    P = discretize(build_pde(plant), n_c // nv, sparse=sparse)
+    for k in ("J", "R", "Q", "B"):
+        M = getattr(P, k)
+        data = M.data if hasattr(M, "data") and not isinstance(M, np.ndarray) else M
+        if not np.all(np.isfinite(data)):
+            raise ConfigError("plant", "parameters whose discretization is finite (choose "
+                              "units nearer 1)", f"inf or nan in {k} at n_c = {n_c}")
+    return P
+
+
+class _SafeDumper(yaml.SafeDumper):
+    """PyYAML's dumper quotes a string only when YAML 1.1 would read it as something
+    else; a config.yaml must also read back as written under YAML 1.2 (the loader
+    above), where '1E0' is a float. It knows both schemas' resolvers, so it quotes what
+    either would take for a number or a boolean."""
+
+
+for _ch, _res in _SafeLoader.yaml_implicit_resolvers.items():
+    for _tag, _rx in _res:
+        _SafeDumper.add_implicit_resolver(_tag, _rx, [_ch])
 
 
 def dump_yaml(cfg: dict) -> str:
-    return yaml.safe_dump(cfg, sort_keys=False, default_flow_style=None)
+    return yaml.dump(cfg, Dumper=_SafeDumper, sort_keys=False, default_flow_style=None)
