@@ -13,8 +13,6 @@ distributed port-Hamiltonian systems": discretize -> LQR -> SPR Riccati -> contr
 __version__ = "0.1.0"
 
 from .errors import AssumptionError, ConfigError, SolverError
-from .spec.config import build_plant, load_config
-from .synthesis.pipeline import Design, design
 
 __all__ = [
     "AssumptionError",
@@ -31,12 +29,36 @@ __all__ = [
 ]
 
 
-def __getattr__(name):
-    """``phsdesign.verify``, ``phsdesign.simulate`` and ``phsdesign.exact``: the analysis
-    modules, imported on first use (they pull in scipy.sparse, which the design command
-    does not need)."""
-    if name in ("verify", "simulate", "exact"):
-        import importlib
+_LAZY = {"build_plant": ".spec.config", "load_config": ".spec.config",
+         "Design": ".synthesis.pipeline", "design": ".synthesis.pipeline"}
 
+
+def __getattr__(name):
+    """Imported on first use: ``phsdesign.design``, ``load_config``, ``build_plant``,
+    ``Design``, and the analysis modules ``phsdesign.verify``, ``phsdesign.simulate``,
+    ``phsdesign.exact``. ``import phsdesign`` itself stays light, so that the command
+    line starts fast and a Ctrl-C during its imports is an ordinary interrupt."""
+    import importlib
+
+    if name in _LAZY:
+        return getattr(importlib.import_module(_LAZY[name], __name__), name)
+    if name in ("verify", "simulate", "exact"):
         return importlib.import_module(f".analysis.{name}", __name__)
     raise AttributeError(f"module 'phsdesign' has no attribute {name!r}")
+
+
+def main():
+    """Entry point of the ``phsdesign`` script: the CLI, with a Ctrl-C during the
+    imports turned into exit status 130 and one line, like one during the work."""
+    import sys
+
+    try:
+        from .cli import main as cli_main
+    except KeyboardInterrupt:
+        sys.stderr.write("interrupted\n")
+        raise SystemExit(130) from None
+    try:
+        cli_main()
+    except KeyboardInterrupt:  # between typer's parsing and the command's own handler
+        sys.stderr.write("interrupted\n")
+        raise SystemExit(130) from None

@@ -1,5 +1,5 @@
 """``python -m phsdesign``: the command-line interface."""
 
-from .cli import main
+from . import main
 
 main()
