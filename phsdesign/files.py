@@ -302,8 +302,15 @@ def folder_lock(out, exclusive: bool, wait: float = LOCK_WAIT_S, kind: str = "sw
     import time
 
     out = Path(out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fd = os.open(_lock_path(out, kind), os.O_RDWR | os.O_CREAT, 0o666 & ~_UMASK)
+    try:
+        out.parent.mkdir(parents=True, exist_ok=True)
+        fd = os.open(_lock_path(out, kind), os.O_RDWR | os.O_CREAT, 0o666 & ~_UMASK)
+    except OSError as exc:
+        if not exclusive:  # a writable folder under a read-only parent: the identity
+            yield          # check of the loaded folder still guards the write
+            return
+        raise ConfigError(str(out), "a folder whose parent phsdesign can write (for its "
+                          "lock file)", exc.strerror or str(exc)) from None
     try:
         t0 = time.monotonic()
         while True:
