@@ -510,3 +510,22 @@ def test_corrupt_mat_file_does_not_crash(runner, tmp_path):
                        timeout=120)
     assert r.returncode == 2, (r.returncode, r.stderr)
     assert r.stderr.count("\n") == 1 and "k.mat" in r.stderr
+
+
+def test_an_import_broken_by_ctrl_c_is_an_interrupt():
+    """An extension module interrupted while it initializes raises ImportError
+    ('initialization failed'), not KeyboardInterrupt (seen once in the design signal
+    tests, as exit 4). After a SIGINT, any exception means exit 130."""
+    import typer
+
+    from phsdesign.cli import _common
+
+    def body():
+        _common.ui.interrupted = True  # what _on_sigint records
+        raise ImportError("initialization failed")
+
+    _common.ui.start("design", False, True)
+    with pytest.raises(typer.Exit) as e:
+        _common._run(lambda: body(), (), {})
+    assert e.value.exit_code == 130
+    assert _common._run(lambda: None, (), {}) == 0  # the flag is reset per command

@@ -41,6 +41,7 @@ class _UI:
         self.json = False
         self.quiet = False
         self.command = None
+        self.interrupted = False
 
     def start(self, command: str, json_: bool, quiet: bool):
         self.command, self.json, self.quiet = command, json_, quiet
@@ -94,12 +95,28 @@ def _error(code: int, text: str, written):
     raise typer.Exit(code)
 
 
+def _on_sigint(signum, frame):
+    """Python's own SIGINT handler, and a note that the interrupt came: an extension
+    module interrupted while it initializes raises ImportError('initialization
+    failed'), not KeyboardInterrupt, and that is still an interrupt (exit 130)."""
+    ui.interrupted = True
+    raise KeyboardInterrupt
+
+
 def _run(fn, args, kwargs):
     """Run a command body; map its outcome to an exit status (module docstring)."""
+    import signal
+
     import numpy as np
 
     from ..files import record_writes
 
+    ui.interrupted = False
+    try:
+        if signal.getsignal(signal.SIGINT) is signal.default_int_handler:
+            signal.signal(signal.SIGINT, _on_sigint)
+    except ValueError:  # not the main thread
+        pass
     with record_writes() as written:
         try:
             try:
@@ -113,14 +130,20 @@ def _run(fn, args, kwargs):
                             "summaries": _summaries(written)})
             return code
         except ConfigError as exc:
+            if ui.interrupted:
+                _error(130, "interrupted", written)
             if ui.debug:
                 raise
             _error(2, f"error: {exc}", written)
         except (AssumptionError, SolverError) as exc:
+            if ui.interrupted:
+                _error(130, "interrupted", written)
             if ui.debug:
                 raise
             _error(3, f"error: {exc}", written)
         except np.linalg.LinAlgError as exc:  # a LAPACK solver gave no answer
+            if ui.interrupted:
+                _error(130, "interrupted", written)
             if ui.debug:
                 raise
             _error(3, f"error: a linear-algebra solver failed ({exc})", written)
@@ -137,6 +160,8 @@ def _run(fn, args, kwargs):
             os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
             raise typer.Exit(141) from None
         except Exception as exc:  # a bug: still one line without --debug
+            if ui.interrupted:  # raised on the way out of an interrupt (see _on_sigint)
+                _error(130, "interrupted", written)
             if ui.debug:
                 raise
             _error(4, f"internal error: {type(exc).__name__}: {exc} (a bug in phsdesign; "
