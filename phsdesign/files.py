@@ -9,6 +9,7 @@ hash, the package versions and the timings.
 from __future__ import annotations
 
 import contextlib
+import glob
 import io as _io
 import json
 import os
@@ -59,7 +60,7 @@ def atomic_write_bytes(path, data: bytes) -> Path:
     path = Path(path)
     key = str(path.parent.resolve())
     if key in _LOADED:
-        with folder_lock(path.parent, exclusive=False):
+        with folder_lock(Path(key), exclusive=False):
             try:
                 same = _identity(path.parent) == _LOADED[key][1]
             except OSError:
@@ -259,6 +260,8 @@ LOCK_WAIT_S = 10.0
 #: Identity (device, inode) of the design folders this process loaded: a result is
 #: not written into a folder that a re-design replaced meanwhile.
 _LOADED: dict[str, tuple] = {}
+#: Open handles kept at most (a script handling many designs must not run out of fds).
+MAX_HELD = 32
 
 
 def _identity(folder: Path):
@@ -284,6 +287,10 @@ def _remember(folder: Path, ident=None):
     if old is not None and old[0] is not None:
         os.close(old[0])
     _LOADED[key] = (fd, ident if ident is not None else (st.st_dev, st.st_ino))
+    held = [k for k, v in _LOADED.items() if v[0] is not None]
+    for k in held[:max(0, len(held) - MAX_HELD)]:  # the oldest: keep the number only
+        os.close(_LOADED[k][0])
+        _LOADED[k] = (None, _LOADED[k][1])
 
 
 def _lock_path(out: Path, kind: str) -> Path:
@@ -362,8 +369,28 @@ def check_output_dir(out, key: str = "--out") -> Path:
     return out
 
 
-#: Files whose presence marks a folder as phsdesign's own, which a re-design may replace.
-DESIGN_MARKERS = ("design.npz", "plant.npz", "controller.npz")
+#: Files whose presence marks a folder as phsdesign's own, which a re-design may replace
+#: (MARKER: written into every folder a FolderTransaction publishes).
+MARKER = ".phsdesign"
+DESIGN_MARKERS = (MARKER, "design.npz", "plant.npz", "controller.npz")
+#: What phsdesign writes into a result folder. A folder holding anything else (a
+#: subfolder, a thesis.tex) is not replaced: a re-design would delete it.
+RESULT_SUFFIXES = (".npz", ".json", ".png", ".yaml", ".mat", ".csv")
+
+
+def _check_replaceable(folder: Path, key: str, shown: Path):
+    entries = list(folder.iterdir())
+    if not entries:
+        return
+    names = {e.name for e in entries}
+    foreign = sorted(e.name for e in entries
+                     if e.name != MARKER and not e.name.startswith(".probe.")
+                     and (e.is_dir() or e.suffix not in RESULT_SUFFIXES))
+    if not any(m in names for m in DESIGN_MARKERS) or foreign:
+        what = foreign[0] if foreign else sorted(names)[0]
+        raise ConfigError(key, "an empty folder or a phsdesign result folder (a design "
+                          "replaces the whole folder)", f"{str(shown)!r} holding other "
+                          f"files ({what!r}, ...)")
 
 
 def _renameat2_exchange(a: Path, b: Path) -> bool:
@@ -400,28 +427,37 @@ class FolderTransaction:
 
     def __init__(self, out, key: str = "--out"):
         self.out, self.key = Path(out), key
+        # every file-system operation on the resolved folder: '--out .' has no name,
+        # and a symlink is followed (its target is the folder that gets replaced)
+        self.real = Path(os.path.realpath(self.out))
         self.stage: Path | None = None
         self._lock = None
+        self.after: list = []  # called once the folder is published
 
     def __enter__(self):
-        out = self.out
-        if out.exists() or out.is_symlink():
+        out = self.real
+        if out.exists():
             if not out.is_dir():
-                raise ConfigError(self.key, "a folder for the design", f"a file {str(out)!r}")
-            entries = [e.name for e in out.iterdir()]
-            if entries and not any(m in entries for m in DESIGN_MARKERS):
-                raise ConfigError(self.key, "an empty folder or a phsdesign result folder "
-                                  "(a design replaces the whole folder)", f"{str(out)!r} "
-                                  f"holding other files ({sorted(entries)[0]!r}, ...)")
+                raise ConfigError(self.key, "a folder for the design", f"a file {str(self.out)!r}")
+            _check_replaceable(out, self.key, self.out)
+        if out.parent == out:
+            raise ConfigError(self.key, "a folder below the file system's root", repr(str(out)))
+        cwd = Path(os.path.realpath(os.getcwd()))
+        if cwd == out or out in cwd.parents:
+            raise ConfigError(self.key, "a folder that is not the working folder or one of "
+                              "its parents (a design replaces its whole folder)",
+                              repr(str(self.out)))
         _probe_writable(out.parent, self.key)
         self._lock = folder_lock(out, exclusive=True, wait=0.0, kind="lock")
         self._lock.__enter__()
         try:
-            for pattern in (f".{out.name}.staging-*", f".{out.name}.old-*"):
+            stem = glob.escape(f".{out.name}.")
+            for pattern in (stem + "staging-*", stem + "old-*"):
                 for old in out.parent.glob(pattern):
                     _rmtree(old)  # left by a killed writer: we hold the lock, none is live
             self.stage = Path(tempfile.mkdtemp(dir=out.parent, prefix=f".{out.name}.staging-"))
             os.chmod(self.stage, 0o777 & ~_UMASK)
+            atomic_write_text(self.stage / MARKER, "a folder written by phsdesign as one unit\n")
         except BaseException:
             self._lock.__exit__(None, None, None)
             raise
@@ -433,16 +469,27 @@ class FolderTransaction:
                 self._publish()
             elif self.stage is not None:
                 _rmtree(self.stage)
+                for rec in _RECORDERS:  # --json lists no file that was never published
+                    rec[:] = [p for p in rec if not _under(p, self.stage)]
         finally:
             self._lock.__exit__(None, None, None)
+        if et is None:
+            for fn in self.after:
+                fn()
         return False
 
     def _publish(self):
-        with folder_lock(self.out, exclusive=True):
-            self._swap()
+        with folder_lock(self.real, exclusive=True):
+            try:
+                self._swap()
+            except OSError as exc:
+                _rmtree(self.stage)
+                raise ConfigError(self.key, "a folder phsdesign can replace in one rename "
+                                  "(not a mount point)", f"{str(self.out)!r} "
+                                  f"({exc.strerror or exc})") from None
 
     def _swap(self):
-        out, stage = self.out, self.stage
+        out, stage = self.real, self.stage
         if out.exists():
             if _renameat2_exchange(stage, out):
                 _rmtree(stage)  # now the old folder
@@ -455,7 +502,7 @@ class FolderTransaction:
             os.rename(stage, out)
         _remember(out)
         for rec in _RECORDERS:
-            rec[:] = [out / Path(p).relative_to(stage) if _under(p, stage) else p
+            rec[:] = [self.out / Path(p).relative_to(stage) if _under(p, stage) else p
                       for p in rec]
 
     def final(self, files: dict) -> dict:
@@ -498,8 +545,8 @@ def write_design(d, out=None, mat: bool = False, plot: bool = True,
             record_latest(out)
         return files
     files = transaction.final(_write_design_files(d, transaction.stage, mat, plot))
-    if update_latest:
-        record_latest(out)  # the pointer names the final folder (published on close)
+    if update_latest:  # once the folder is published, not before
+        transaction.after.append(lambda: record_latest(out))
     return files
 
 

@@ -201,8 +201,9 @@ def test_rc_fails_at_160_then_auto_works(tmp_path):
 # ------------------------------------------------------------------ user-supplied K
 @pytest.fixture(scope="module")
 def lqr_design(tmp_path_factory):
-    out = tmp_path_factory.mktemp("lqr")
-    with contextlib.chdir(out):  # module scope: set up before the per-test chdir
+    base = tmp_path_factory.mktemp("lqr")
+    out = base / "design"  # not the working folder: a design replaces its whole folder
+    with contextlib.chdir(base):  # module scope: set up before the per-test chdir
         res = run(BEAM, "--out", out, "--no-plot")
     assert res.exit_code == 0, res.stderr
     return out, load_npz(out / "design.npz")

@@ -240,7 +240,7 @@ def refs(tmp_path_factory):
                               f"exit at {r.total_s:.2f} s" for w, r in out.items()})
     assert {"design.mat", "controller.mat", "eigenvalues.png"} <= set(out["old"].names)
     assert set(out["new"].names) == {"config.yaml", "design.npz", "controller.npz",
-                                     "design.json"}
+                                     "design.json", ".phsdesign"}
     return out
 
 

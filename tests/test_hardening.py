@@ -529,3 +529,47 @@ def test_an_import_broken_by_ctrl_c_is_an_interrupt():
         _common._run(lambda: body(), (), {})
     assert e.value.exit_code == 130
     assert _common._run(lambda: None, (), {}) == 0  # the flag is reset per command
+
+
+# ---------------------------------------------------------------- found by the review
+def test_design_keeps_a_user_folder_that_discretize_wrote_into(runner, tmp_path):
+    """discretize's plant.npz made any folder look like phsdesign's own, and the
+    design that followed deleted the user's files with the old folder."""
+    proj = tmp_path / "proj"
+    proj.mkdir()
+    (proj / "thesis.tex").write_text("precious")
+    wave = ROOT / "configs" / "wave.yaml"
+    assert runner.invoke(app, ["discretize", str(wave), "--out", str(proj)]).exit_code == 0
+    one_line(design_cli(runner, wave, proj), 2, "thesis.tex")
+    assert (proj / "thesis.tex").read_text() == "precious"
+
+
+def test_design_into_the_working_folder_is_refused(runner, tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    one_line(design_cli(runner, ROOT / "configs" / "wave.yaml", "."), 2, "--out",
+             "working folder")
+
+
+def test_design_through_a_symlink_replaces_the_target(runner, tmp_path):
+    real = tmp_path / "real"
+    real.mkdir()
+    (tmp_path / "link").symlink_to(real)
+    r = design_cli(runner, ROOT / "configs" / "wave.yaml", tmp_path / "link")
+    assert r.exit_code == 0, r.stderr
+    assert (tmp_path / "link").is_symlink() and (real / "design.npz").exists()
+    assert not list(tmp_path.glob(".*staging*"))
+
+
+@pytest.mark.parametrize("text", [
+    "plant: {n_c: " + "1" * 5000 + "}", "plant: {n_c: !!int foo}", "name: !!timestamp foo",
+    "design: {riccati: {refine: !!bool yes}}"])
+def test_values_the_yaml_constructors_cannot_build(tmp_path, text):
+    with pytest.raises(ConfigError):
+        load_config(write_config(tmp_path, text + "\n"))
+
+
+def test_loaded_folders_hold_a_bounded_number_of_handles(tmp_path, beam1):
+    for i in range(files.MAX_HELD + 8):
+        files.write_design(beam1, tmp_path / f"d{i}", plot=False, update_latest=False)
+    held = [k for k, v in files._LOADED.items() if v[0] is not None]
+    assert len(held) <= files.MAX_HELD

@@ -278,7 +278,10 @@ def _construct_int(loader, node):
 
 
 def _construct_bool(loader, node):
-    return loader.construct_scalar(node).lower() == "true"
+    v = loader.construct_scalar(node)
+    if v.lower() not in ("true", "false"):  # an explicit !!bool on another word
+        raise ValueError(f"not a YAML 1.2 boolean: {v[:20]!r}")
+    return v.lower() == "true"
 
 
 _SafeLoader.add_constructor(_INT, _construct_int)
@@ -314,6 +317,13 @@ def safe_load(text):
         data = yaml.load(text, Loader=_SafeLoader)  # a SafeLoader subclass: no code runs
     except RecursionError:
         raise YAMLLimitError("nesting too deep for the parser") from None
+    except yaml.YAMLError:
+        raise
+    except (ValueError, TypeError, AttributeError, OverflowError) as exc:
+        # a value the constructors cannot build: an integer of over 4300 digits (Python's
+        # limit), an explicit tag on a wrong value (!!int foo, !!timestamp foo)
+        raise YAMLLimitError(f"a value that cannot be read ({type(exc).__name__}: "
+                             f"{str(exc)[:80]})") from None
     _check_size(data)
     return data
 
