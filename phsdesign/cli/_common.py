@@ -107,8 +107,6 @@ def _run(fn, args, kwargs):
     """Run a command body; map its outcome to an exit status (module docstring)."""
     import signal
 
-    import numpy as np
-
     from ..files import record_writes
 
     ui.interrupted = False
@@ -129,43 +127,37 @@ def _run(fn, args, kwargs):
                             "files": [str(p) for p in written],
                             "summaries": _summaries(written)})
             return code
-        except ConfigError as exc:
-            if ui.interrupted:
-                _error(130, "interrupted", written)
-            if ui.debug:
-                raise
-            _error(2, f"error: {exc}", written)
-        except (AssumptionError, SolverError) as exc:
-            if ui.interrupted:
-                _error(130, "interrupted", written)
-            if ui.debug:
-                raise
-            _error(3, f"error: {exc}", written)
-        except np.linalg.LinAlgError as exc:  # a LAPACK solver gave no answer
-            if ui.interrupted:
-                _error(130, "interrupted", written)
-            if ui.debug:
-                raise
-            _error(3, f"error: a linear-algebra solver failed ({exc})", written)
-        except KeyboardInterrupt as exc:
-            from ..batch.executor import Interrupted
-
-            if isinstance(exc, Interrupted):  # a batch run: what finished is written
-                if sys.stderr.isatty():
-                    sys.stderr.write("\n")  # end a progress bar's line
-                _error(130, f"{exc}; the finished ones are written (a re-run resumes)",
-                       written)
-            _error(130, "interrupted", written)
         except BrokenPipeError:  # the reader went away (phsdesign verify | head)
             os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
             raise typer.Exit(141) from None
-        except Exception as exc:  # a bug: still one line without --debug
-            if ui.interrupted:  # raised on the way out of an interrupt (see _on_sigint)
-                _error(130, "interrupted", written)
-            if ui.debug:
+        except (KeyboardInterrupt, Exception) as exc:
+            code, text = _classify(exc)
+            if ui.debug and code != 130:
                 raise
-            _error(4, f"internal error: {type(exc).__name__}: {exc} (a bug in phsdesign; "
-                   "rerun with --debug for the traceback)", written)
+            _error(code, text, written)
+
+
+def _classify(exc: BaseException) -> tuple[int, str]:
+    """(exit status, error line) of an exception that ended a command."""
+    import numpy as np
+
+    from ..batch.executor import Interrupted
+
+    if isinstance(exc, Interrupted):  # a batch run: what finished is written
+        if sys.stderr.isatty():
+            sys.stderr.write("\n")  # end a progress bar's line
+        return 130, f"{exc}; the finished ones are written (a re-run resumes)"
+    if isinstance(exc, KeyboardInterrupt) or ui.interrupted:
+        # ui.interrupted: another exception on the way out of an interrupt (_on_sigint)
+        return 130, "interrupted"
+    if isinstance(exc, ConfigError):
+        return 2, f"error: {exc}"
+    if isinstance(exc, (AssumptionError, SolverError)):
+        return 3, f"error: {exc}"
+    if isinstance(exc, np.linalg.LinAlgError):  # a LAPACK solver gave no answer
+        return 3, f"error: a linear-algebra solver failed ({exc})"
+    return 4, (f"internal error: {type(exc).__name__}: {exc} (a bug in phsdesign; rerun "
+               "with --debug for the traceback)")
 
 
 JsonOpt = typer.Option(False, "--json", help="Print the machine-readable summary (the "
