@@ -135,7 +135,7 @@ def validity_range(omega, err, tol: float) -> list | None:
 
 
 #: Tolerances of the validity table in exact.json.
-VALIDITY_TABLE = (0.01, 0.02, 0.05, 0.1, 0.2)
+VALIDITY_TABLE = (1e-6, 1e-4, 0.01, 0.02, 0.05, 0.1, 0.2)
 
 
 def controller_passivity(ctrl: Controller, omega, eig=None) -> np.ndarray:
@@ -174,6 +174,7 @@ class ExactResult:
     refined: list = field(default_factory=list)
     closed_convergence: dict | None = None
     controller_pr: np.ndarray | None = None
+    design_loop: dict | None = None
     timings: dict = field(default_factory=dict)
 
     @property
@@ -253,6 +254,7 @@ class ExactResult:
                 "refined": [{k: v for k, v in r.items() if k != "eigenvalues"}
                             for r in self.refined],
                 "closed_loop_convergence": self.closed_convergence,
+                "design_loop_vs_pde": self.design_loop,
                 "controller_passivity": {
                     "min_eig_G_plus_GH": float(np.min(self.controller_pr)),
                     "at": float(self.omega[int(np.argmin(self.controller_pr))])},
@@ -346,7 +348,7 @@ def exact(target, config=None, overrides=(), omega=None, band: float | None = No
         sizes = list(sizes) if sizes is not None else [n0, 2 * n0, 4 * n0, 8 * n0]
         conv = convergence_table(cfg, ol.roots, sizes, lossless=P.lossless)
         t["convergence"] = time.perf_counter() - t0
-        cl = decay = conv_cl = pr = None
+        cl = decay = conv_cl = pr = dl = None
         ref = []
         if ctrl is not None:
             t0 = time.perf_counter()
@@ -377,6 +379,7 @@ def exact(target, config=None, overrides=(), omega=None, band: float | None = No
                 if decay is not None:
                     r["decay_law_at_w_end"] = -decay["c"] * r["w_end"] ** (-decay["p"])
             conv_cl = _closed_convergence(cl.roots, ref)
+            dl = design_loop_distance(cl.roots, model, ctrl)
             pr = controller_passivity(ctrl, omega, ceig)
     name = ctrl.name if ctrl is not None else cfg.get("name", "plant")
     return ExactResult(
@@ -387,7 +390,29 @@ def exact(target, config=None, overrides=(), omega=None, band: float | None = No
         port_check=port, port_curve=port_curve, design_w_max=w_design, open_loop=ol,
         convergence=conv,
         controller=ctrl, closed_loop=cl, decay=decay, refined=ref,
-        closed_convergence=conv_cl, controller_pr=pr, timings=t)
+        closed_convergence=conv_cl, controller_pr=pr, design_loop=dl, timings=t)
+
+
+#: Closed-loop poles compared between the design loop and the PDE loop.
+DESIGN_LOOP_POLES = 8
+
+
+def design_loop_distance(poles, model, ctrl, modes: int = DESIGN_LOOP_POLES) -> dict | None:
+    """What the designer sees against what the beam does: the ``modes`` lowest
+    closed-loop poles of the PDE (Im >= 0) against the nearest eigenvalues of the design
+    model's closed loop with the same controller (relative distances)."""
+    from .loop import closed_loop
+
+    if poles.size == 0 or model is None or model.m != ctrl.m or ctrl.discrete:
+        return None
+    up = poles[poles.imag >= 0]
+    ref = up[np.argsort(np.abs(up))][:modes]
+    ev = np.linalg.eigvals(closed_loop(model, ctrl)[0])
+    got = match(ref, ev)
+    rel = np.abs(got - ref) / np.abs(ref)
+    return {"modes": int(ref.size), "pde_poles": [[z.real, z.imag] for z in ref],
+            "design_loop_poles": [[z.real, z.imag] for z in got],
+            "relative_distance": rel.tolist(), "max_relative_distance": float(rel.max())}
 
 
 def _closed_convergence(poles, refined, modes: int = 4) -> dict | None:

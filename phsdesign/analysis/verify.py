@@ -351,9 +351,14 @@ class VerifyResult:
 # ------------------------------------------------------------------ driver
 def design_model(src: ControllerSource, cfg: dict, config=None, overrides=()) -> PHSystem:
     """The model the controller was designed on: the source's own when the plant is its
-    design config unchanged, else the plant of ``cfg`` at plant.n_c."""
-    if config is None and not overrides and src is not None and \
-            src.design_model is not None:
+    design config unchanged (or changed only in plant.discretization: the same design
+    verified on another family), else the plant of ``cfg`` at plant.n_c."""
+    def disc_only(ov):
+        keys = config_mod.parse_override(ov)[0] if isinstance(ov, str) else list(ov[0])
+        return keys[:2] == ["plant", "discretization"]
+
+    if config is None and src is not None and src.design_model is not None and \
+            all(disc_only(ov) for ov in overrides):
         return src.design_model
     return config_mod.build_plant(cfg)
 

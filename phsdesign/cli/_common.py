@@ -236,6 +236,21 @@ ConfigOpt = typer.Option(None, "--config", help="The plant's config (default: th
                          "design's own; required for a bare controller.npz or .mat).")
 PlantSetOpt = typer.Option(None, "--set", help="Override a key of the plant's config: "
                            "--set plant.parameters.T=3e5 (repeatable).")
+DiscretizationOpt = typer.Option(None, "--discretization", help="The plant's "
+                                 "discretization: staggered, spectral, fem or a YAML "
+                                 "mapping '{method: fem, degree: 3}' (default: the "
+                                 "config's plant.discretization); short for --set "
+                                 "plant.discretization=...")
+
+
+def with_discretization(set_, disc):
+    """The ``--set`` list with ``--discretization`` appended as an override."""
+    out = list(set_ or ())
+    if disc is not None:
+        out.append(f"plant.discretization={disc}")
+    return out
+
+
 ForceOpt = typer.Option(False, "--force", help="Run even when the estimated memory or "
                         "time exceeds this machine's limits.")
 

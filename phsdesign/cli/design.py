@@ -85,6 +85,12 @@ def design(
     sa = s["spectral_abscissa"]
     say(f"{cfg['name']}: n_c = {s['n_c']}, inputs = {s['n_inputs']}, "
         f"R_c = {d.alpha:.4g} I ({s['R_c_mode']})")
+    disc, val = s["discretization"], s["model_validity"]
+    from ..plant.fidelity import validity_text
+    say(f"design model ({disc['method']}" + (f" p = {disc['degree']}" if "degree" in disc
+                                             else "") + f", {disc['coordinates']}): G "
+        + (validity_text(val) if val.get("valid_up_to") is not None
+           else f"not compared with the PDE ({val.get('reason')})") + " of the PDE's")
     say(f"spectral abscissa: A {sa['A']:.3e}, A-BK {sa['A_BK']:.4g}, "
         f"A-LC {sa['A_LC']:.4g}")
     cc = r["cross_check"]

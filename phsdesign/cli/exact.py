@@ -79,6 +79,10 @@ def exact_cmd(
                   f"above the tolerance {tol:g} already at the lowest frequency")
         + ("" if res.port_check is None else
                   f"; exact |G + G^H| / |G| <= {res.port_check:.1e} (lossless)"))
+    v6 = X.validity_range(res.omega, res.error, 1e-6)
+    say("  design model G within 1e-6 " + (f"on {v6[0]:.4g} .. {v6[1]:.4g} rad/s" if v6
+                                          else "nowhere (already off at the lowest "
+                                          "frequency)"))
     if res.closed_loop is not None:
         cl = res.closed_loop
         lo = ", ".join(f"{z.real:.4g}{z.imag:+.6g}j" for z in cl.roots[:3])
@@ -87,6 +91,10 @@ def exact_cmd(
         say(f"    max Re in the band {cl.roots.real.max():+.4e}: "
             + ("stable in the band" if res.stable_in_band else "NOT stable in the band"
                       if cl.certified else "not certified"))
+        dl = res.design_loop
+        if dl is not None:
+            say(f"    design loop (model + controller): its {dl['modes']} lowest poles "
+                f"within {dl['max_relative_distance']:.1e} (relative) of the PDE loop's")
         d = res.decay
         if d is not None:
             say(f"    decay law |Re lambda| ~ {d['c']:.3g} w^({-d['p']:.3f}) above "

@@ -8,7 +8,16 @@ from pathlib import Path
 import typer
 
 from ..errors import ConfigError
-from ._common import ConfigOpt, ForceOpt, command, default_out, progress, say
+from ._common import (
+    ConfigOpt,
+    DiscretizationOpt,
+    ForceOpt,
+    command,
+    default_out,
+    progress,
+    say,
+    with_discretization,
+)
 
 
 @command()
@@ -40,6 +49,7 @@ def simulate(
                                           "simulate.* key of the plant's config: --set "
                                           "simulate.extra_initial='[{tip_force: 5}]' "
                                           "(repeatable)."),
+    discretization: str | None = DiscretizationOpt,
     dt_controller: float | None = typer.Option(None, "--dt-controller", help="Also run "
                                                "the controller discretized at this sample "
                                                "time (the sampled-data loop, at its rate), "
@@ -56,6 +66,7 @@ def simulate(
     from ..spec.config import parse_override
 
     t0 = time.perf_counter()
+    set_ = with_discretization(set_, discretization)
     src = files.load_source(controller)
     if controller is None:
         say(f"design: {src.folder} (latest)")

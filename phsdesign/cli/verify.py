@@ -7,7 +7,16 @@ from pathlib import Path
 
 import typer
 
-from ._common import ConfigOpt, ForceOpt, PlantSetOpt, command, default_out, say
+from ._common import (
+    ConfigOpt,
+    DiscretizationOpt,
+    ForceOpt,
+    PlantSetOpt,
+    command,
+    default_out,
+    say,
+    with_discretization,
+)
 
 
 def _passivity_line(p, what="controller") -> str:
@@ -87,6 +96,7 @@ def verify_cmd(
                                            "(default: verify.n_c of the plant's config)."),
     config: Path | None = ConfigOpt,
     set_: list[str] | None = PlantSetOpt,
+    discretization: str | None = DiscretizationOpt,
     baseline: str | None = typer.Option(None, "--baseline", help="Also verify the "
                                            "standard observer design 'lqg' (same K, L "
                                            "from the dual LQR)."),
@@ -117,6 +127,7 @@ def verify_cmd(
     from ..analysis import verify as V
 
     t0 = time.perf_counter()
+    set_ = with_discretization(set_, discretization)
     src = files.load_source(controller)
     say(f"controller: {src.path} ({src.controller.kind}, order {src.controller.n}"
         + (f", dt = {src.controller.dt:g} s" if src.controller.discrete else "")
@@ -125,7 +136,10 @@ def verify_cmd(
     if config is not None or set_:
         say(f"plant: {config if config is not None else 'the design config'}"
             + (f" with {', '.join(set_)}" if set_ else ""))
-    plant_cfg = cfg if (config is not None or set_) else None
+    # an override of the discretization alone keeps the design's own model (its band)
+    disc_only = all(ov.startswith("plant.discretization") for ov in set_)
+    plant_cfg = cfg if (config is not None or (set_ and not disc_only)) else None
+    plant_ovs = set_ if plant_cfg is None else ()
     sizes = list(nc) if nc else None
     if sizes is None and sweep_ is None:
         v = cfg["verify"]["n_c"]
@@ -146,6 +160,7 @@ def verify_cmd(
     bl = V.baseline_controller(src, cfg, baseline)[0] if baseline is not None else None
     for n in sizes or []:
         r = V.verify(src, n, baseline=bl, method=method, band=bnd, config=plant_cfg,
+                     overrides=plant_ovs,
                      with_passivity=pas if pas is not None else True,
                      baseline_passivity=bpas,
                      exact=(exact_band if exact_band is not None else True) if exact
@@ -158,7 +173,8 @@ def verify_cmd(
         say(f"  wrote {stem}.{{{','.join(sorted(k for k in files_ if k != 'config'))}}}")
         status = max(status, r.exit_status)
     if swept:
-        rs = V.sweep(src, swept, baseline=bl, method=method, band=bnd, config=plant_cfg)
+        rs = V.sweep(src, swept, baseline=bl, method=method, band=bnd, config=plant_cfg,
+                     overrides=plant_ovs)
         files_ = V.write_sweep(rs, outdir, plot=not no_plot)
         bad = [r.n_c for r in rs if not r.stable]
         what, vals = (("spectral radius", [r.loop.spectral_radius for r in rs])

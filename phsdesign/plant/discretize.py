@@ -36,14 +36,19 @@ class PHSystem:
     J, R, Q : ndarray or scipy.sparse matrix
     B : ndarray
     grid : dict
-        Variable name -> coordinates of its N grid points.
+        Variable name -> coordinates of its N grid points (Galerkin: the nodes of its
+        nodal basis functions).
     h : float
-        Grid step.
+        Grid step (Galerkin: element length).
     N : int
-        Elements per state variable; n_c = N * (number of variables).
+        Functions per state variable; n_c = N * (number of variables).
     pde : PortHamiltonianPDE
         The plant this model discretizes (used by the reconstruction helpers).
     input_names, output_names : tuple of str
+    basis : GalerkinBasis or None
+        The basis of a mixed Galerkin model (:mod:`phsdesign.plant.galerkin`), whose
+        state is in energy coordinates (Q = I); None for the staggered grid, whose
+        state holds the grid values of the energy variables.
     """
 
     J: np.ndarray
@@ -56,6 +61,12 @@ class PHSystem:
     pde: PortHamiltonianPDE = field(repr=False)
     input_names: tuple = ()
     output_names: tuple = ()
+    basis: object = field(default=None, repr=False)
+
+    @property
+    def method(self) -> str:
+        """The discretization: ``staggered``, ``fem`` or ``spectral``."""
+        return "staggered" if self.basis is None else self.basis.method
 
     @property
     def sparse(self) -> bool:
@@ -125,6 +136,10 @@ class PHSystem:
                "h": np.float64(self.h), "N": np.int64(self.N)}
         for name, pts in self.grid.items():
             out[f"grid_{name}"] = pts
+        out["discretization"] = np.str_(self.method)
+        if self.basis is not None:
+            out["degree"] = np.int64(self.basis.degree)
+            out["element_edges"] = self.basis.edges
         return out
 
 

@@ -1,8 +1,11 @@
-"""Physical fields from the staggered-grid state: displacement, rotation, tip values,
-and static equilibria under tip loads (the paper's initial condition, from the physics).
+"""Physical fields from a model's state: displacement, rotation, tip values, and static
+equilibria under tip loads (the paper's initial condition, from the physics).
 
 Defined for the ``timoshenko`` and ``wave`` models, whose displacement is the integral
-of a strain variable.
+of a strain variable. Each function asks the model, not the method: the staggered grid
+integrates its grid values with the scheme's own difference and average rules; a mixed
+Galerkin model (``P.basis``, :mod:`phsdesign.plant.galerkin`) integrates its polynomial
+fields exactly.
 """
 
 from __future__ import annotations
@@ -14,9 +17,26 @@ from .models import PortHamiltonianPDE
 
 
 def nodes(P: PHSystem) -> np.ndarray:
-    """Nodes where displacement and rotation are reconstructed: a, a + j h (j = 1..N), b."""
+    """Nodes where displacement and rotation are reconstructed: a, a + j h (j = 1..N), b
+    on the staggered grid; a and the momentum nodes (b the last) of a Galerkin model."""
     a, b = P.pde.domain
+    if P.basis is not None:
+        return np.r_[a, P.basis.node_positions("momentum")]
     return np.r_[a, a + P.h * np.arange(1, P.N + 1), b]
+
+
+def _galerkin_displacement(P: PHSystem) -> dict:
+    """w and phi at :func:`nodes` as exact integrals of the model's polynomial fields:
+    phi = int z3, w = int (z1 + phi) = int z1 + int (zeta - t) z3(t) dt."""
+    z, bas, n = nodes(P), P.basis, P.n
+    W = np.zeros((len(z), n))
+    W[:, P.block(0)] = bas.integral(0, z)
+    if P.pde.name == "wave":
+        return {"w": W}
+    Phi = np.zeros((len(z), n))
+    Phi[:, P.block(2)] = bas.integral(2, z)
+    W[:, P.block(2)] += bas.integral(2, z, order=2)
+    return {"w": W, "phi": Phi}
 
 
 def _cumulative(N: int, h: float) -> np.ndarray:
@@ -43,6 +63,8 @@ def displacement_operators(P: PHSystem) -> dict:
     if name not in ("timoshenko", "wave"):
         raise ValueError(f"displacement reconstruction is defined for the timoshenko and "
                          f"wave models, not {name!r}")
+    if P.basis is not None:
+        return _galerkin_displacement(P)
     S = _cumulative(N, h)
     if name == "wave":
         W = np.zeros((N + 2, n))
@@ -79,10 +101,11 @@ def fields(P: PHSystem, x: np.ndarray) -> dict:
     out = {}
     for i, var in enumerate(P.pde.variables):
         pts = P.grid[var]
-        out[var] = (pts, x[P.block(i)])
+        vals = x[P.block(i)] if P.basis is None else P.basis.values(i, pts) @ x[P.block(i)]
+        out[var] = (pts, vals)
         co = P.pde.L_at(i, pts)
         co = co.reshape((-1,) + (1,) * (x.ndim - 1))
-        out[f"{var}_coenergy"] = (pts, co * x[P.block(i)])
+        out[f"{var}_coenergy"] = (pts, co * vals)
     if P.pde.name == "timoshenko":
         out["velocity"] = out.pop("momentum_coenergy")
         out["angular_velocity"] = out.pop("angular_momentum_coenergy")
@@ -110,6 +133,15 @@ def static_tip_load(P: PHSystem, force: float = 0.0, torque: float = 0.0) -> np.
     x = np.zeros(P.n)
     _, b = P.pde.domain
     name = P.pde.name
+    if P.basis is not None and name in ("timoshenko", "wave"):
+        # the stresses of the equilibrium, projected: J e + B u = 0 holds exactly for the
+        # model (galerkin.GalerkinBasis.load), whatever the coefficients
+        if name == "wave" and torque:
+            raise ValueError("the string has no torque input")
+        x[P.block(0)] = P.basis.load(0, lambda z: np.full(np.shape(z), float(force)))
+        if name == "timoshenko":
+            x[P.block(2)] = P.basis.load(2, lambda z: force * (b - z) + torque)
+        return x
     if name == "timoshenko":
         z1, z3 = P.grid["shear_strain"], P.grid["curvature"]
         x[P.block(0)] = force / P.pde.L_at(0, z1)

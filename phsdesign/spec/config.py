@@ -38,6 +38,7 @@ MODEL_DEFAULTS = {
         "boundary": {"left": "clamped", "right": ["force", "torque"]},
         "n_c": 80,
         "damping": {"kelvin_voigt": {}, "viscous": {}},
+        "discretization": {"method": "staggered"},
     },
     "wave": {
         "domain": [0.0, 1.0],
@@ -45,6 +46,7 @@ MODEL_DEFAULTS = {
         "boundary": {"left": "fixed", "right": ["force"]},
         "n_c": 60,
         "damping": {"kelvin_voigt": {}, "viscous": {}},
+        "discretization": {"method": "staggered"},
     },
     "general": {
         "domain": [0.0, 1.0],
@@ -52,6 +54,7 @@ MODEL_DEFAULTS = {
         "boundary": {"left": "clamped", "right": []},
         "n_c": None,
         "damping": {},
+        "discretization": {"method": "staggered"},
     },
 }
 MODEL_PORTS = {"timoshenko": ("force", "torque"), "wave": ("force",)}
@@ -81,7 +84,12 @@ DEFAULTS = {
 }
 
 PLANT_KEYS = ("model", "domain", "parameters", "boundary", "n_c", "damping",
-              "variables", "kinds", "P1", "P0", "G0", "L")
+              "discretization", "variables", "kinds", "P1", "P0", "G0", "L")
+#: plant.discretization: the family of structure-preserving discretizations.
+DISCRETIZATIONS = ("staggered", "spectral", "fem")
+MASSES = ("lumped", "consistent")
+#: Default degree of ``fem`` elements, and the largest accepted.
+FEM_DEFAULT_DEGREE, FEM_MAX_DEGREE = 2, 24
 #: Structural damping (plant.damping) per model: Kelvin-Voigt retardation times of the
 #: strain variables [s], and viscous coefficients per unit length on the velocities.
 DAMPING_KEYS = {
@@ -163,8 +171,12 @@ def parameter_function(value, key):
     raise ConfigError(key, "a number or an expression of z", f"{_type_name(value)} {value!r}")
 
 
-def weight_matrix(value, n, key, definite=False, allow_none=False, build=True):
-    """A weight: scalar (times I), list of n diagonal entries, or an n x n matrix.
+def weight_matrix(value, n, key, definite=False, allow_none=False, build=True,
+                  energy=None):
+    """A weight: scalar (times I), list of n diagonal entries, or an n x n matrix; for a
+    state weight also ``{energy: w}``, meaning w Q (x^T w Q x = 2 w H, the same weight
+    on the plant's energy for every discretization, coordinates and n_c). ``energy`` is
+    then the plant's Q (dense or sparse).
 
     Checked for shape, symmetry and (semi)definiteness. ``build=False`` checks a
     scalar or diagonal weight without forming the n x n matrix (the config is checked
@@ -174,6 +186,22 @@ def weight_matrix(value, n, key, definite=False, allow_none=False, build=True):
         if allow_none:
             return None
         raise ConfigError(key, "a number, a diagonal list or a matrix", "null")
+    if isinstance(value, dict) and energy is not False:
+        _check_keys(value, ["energy"], key)
+        if "energy" not in value:
+            raise ConfigError(f"{key}.energy", "a number w (the weight w Q on the energy)",
+                              "nothing")
+        w = _number(value["energy"], f"{key}.energy")
+        if w < 0 or (definite and w == 0):
+            raise ConfigError(f"{key}.energy", "a positive number" if definite else
+                              "a non-negative number", repr(w))
+        if not build:
+            return None
+        if energy is None:
+            raise ConfigError(key, "a number, a diagonal list or a matrix (no plant energy "
+                              "matrix here)", repr(value))
+        Qp = energy.toarray() if hasattr(energy, "toarray") else np.asarray(energy)
+        return w * 0.5 * (Qp + Qp.T)
     if isinstance(value, (bool, str, dict)):
         raise ConfigError(key, "a number, a diagonal list or a matrix",
                           f"{_type_name(value)} {value!r}")
@@ -429,13 +457,72 @@ def _resolve_plant(raw):
         raise ConfigError("plant.boundary.right", "distinct ports", repr(right))
     d["boundary"] = {"left": bnd["left"], "right": list(right)}
     d["damping"] = _resolve_damping(raw.get("damping"), model, zs)
+    d["discretization"] = resolve_discretization(raw.get("discretization"))
 
     nv = n_variables(d)
     nc = d["n_c"]
     if nc is None:
         raise ConfigError("plant.n_c", f"a positive multiple of {nv}", "nothing")
     check_state_size(nc, nv, model, "plant.n_c")
+    check_discretization_size(nc, nv, d["discretization"], "plant.n_c")
     return d
+
+
+def resolve_discretization(value, key: str = "plant.discretization") -> dict:
+    """``plant.discretization``: a method name or ``{method:, degree:, mass:}`` ->
+    the resolved mapping (``staggered``: the paper's grid; ``spectral``: one Legendre
+    element, consistent mass by default; ``fem``: elements of ``degree`` p, lumped mass
+    by default; :mod:`phsdesign.plant.galerkin`)."""
+    if value is None:
+        value = "staggered"
+    mkey = key
+    if isinstance(value, str):
+        value = {"method": value}
+    else:
+        mkey = f"{key}.method"
+    if not isinstance(value, dict):
+        raise ConfigError(key, f"one of {list(DISCRETIZATIONS)} or a mapping {{method:, "
+                          "degree:, mass:}", f"{_type_name(value)} {value!r}")
+    _check_keys(value, ["method", "degree", "mass"], key)
+    method = value.get("method")
+    if not isinstance(method, str) or method not in DISCRETIZATIONS:
+        raise ConfigError(mkey, f"one of {list(DISCRETIZATIONS)}", repr(method),
+                          hint=_suggest(method, DISCRETIZATIONS)
+                          if isinstance(method, str) else None)
+    if method == "staggered":
+        for k in ("degree", "mass"):
+            if k in value:
+                raise ConfigError(f"{key}.{k}", "no such key for the staggered grid (it has "
+                                  "one scheme: the paper's Section 4.1)", repr(value[k]))
+        return {"method": "staggered"}
+    out = {"method": method}
+    if method == "fem":
+        deg = value.get("degree", FEM_DEFAULT_DEGREE)
+        deg = _number(deg, f"{key}.degree", positive=True, integer=True)
+        if not 1 <= deg <= FEM_MAX_DEGREE:
+            raise ConfigError(f"{key}.degree", f"an element degree from 1 to "
+                              f"{FEM_MAX_DEGREE} (higher: use method spectral)", repr(deg))
+        out["degree"] = int(deg)
+    elif "degree" in value:
+        raise ConfigError(f"{key}.degree", "no degree for the spectral method (its degree "
+                          "is n_c / (number of variables))", repr(value["degree"]))
+    mass = value.get("mass", "consistent" if method == "spectral" else "lumped")
+    if mass not in MASSES:
+        raise ConfigError(f"{key}.mass", f"one of {list(MASSES)}", repr(mass),
+                          hint=_suggest(mass, MASSES) if isinstance(mass, str) else None)
+    out["mass"] = mass
+    return out
+
+
+def check_discretization_size(n_c: int, nv: int, disc: dict, key: str) -> int:
+    """``fem`` elements of degree p have p functions per variable: n_c must be a
+    multiple of nv p. ConfigError naming ``key``."""
+    if disc["method"] == "fem" and (n_c // nv) % disc["degree"]:
+        p = disc["degree"]
+        raise ConfigError(key, f"a multiple of {nv * p} ({nv} variables x degree {p}: fem "
+                          f"elements of degree {p} have {p} functions per variable)",
+                          f"{n_c}", hint=f"use {nv * p * max(1, round(n_c / (nv * p)))}")
+    return n_c
 
 
 def _resolve_damping(raw, model, zs):
@@ -707,14 +794,22 @@ def build_pde(plant: dict):
 
 def build_plant(cfg: dict, n_c: int | None = None, sparse: bool = False):
     """Discretize the config's plant at total state dimension ``n_c`` (default:
-    plant.n_c); ``sparse`` assembles CSR matrices (large refined plants)."""
+    plant.n_c) by ``plant.discretization``; ``sparse`` assembles CSR matrices (large
+    refined plants)."""
+    from ..plant import galerkin
     from ..plant.discretize import discretize
 
     plant = cfg["plant"]
     nv = n_variables(plant)
     n_c = plant["n_c"] if n_c is None else n_c
     n_c = check_state_size(n_c, nv, plant["model"], "n_c", integral_float=True)
-    P = discretize(build_pde(plant), n_c // nv, sparse=sparse)
+    disc = resolve_discretization(plant.get("discretization"))
+    check_discretization_size(n_c, nv, disc, "n_c")
+    if disc["method"] == "staggered":
+        P = discretize(build_pde(plant), n_c // nv, sparse=sparse)
+    else:
+        P = galerkin.discretize(build_pde(plant), n_c // nv, method=disc["method"],
+                                degree=disc.get("degree"), mass=disc["mass"], sparse=sparse)
     for k in ("J", "R", "Q", "B"):
         M = getattr(P, k)
         data = M.data if hasattr(M, "data") and not isinstance(M, np.ndarray) else M

@@ -30,7 +30,7 @@ def lqg_controller(cfg: dict, model: PHSystem, K: np.ndarray) -> tuple[Controlle
     rv = bl["R"] if bl["R"] is not None else lqr["R"]
     qkey = "verify.baseline.Q" if bl["Q"] is not None else "design.lqr.Q"
     rkey = "verify.baseline.R" if bl["R"] is not None else "design.lqr.R"
-    Q = config_mod.weight_matrix(qv, model.n, qkey)
+    Q = config_mod.weight_matrix(qv, model.n, qkey, energy=model.Q)
     R = config_mod.weight_matrix(rv, model.m, rkey, definite=True)
     A, B, C = model.A, model.B, model.C
     try:

@@ -238,7 +238,7 @@ class Design:
 
 def _weights(cfg, P):
     lqr = cfg["design"]["lqr"]
-    Q = config_mod.weight_matrix(lqr["Q"], P.n, "design.lqr.Q")
+    Q = config_mod.weight_matrix(lqr["Q"], P.n, "design.lqr.Q", energy=P.Q)
     R = config_mod.weight_matrix(lqr["R"], P.m, "design.lqr.R", definite=True)
     N = lqr["N"]
     if N is not None:
@@ -247,6 +247,18 @@ def _weights(cfg, P):
             from ..errors import ConfigError
             raise ConfigError("design.lqr.N", f"a {P.n}x{P.m} matrix", f"shape {N.shape}")
     return Q, R, N
+
+
+def _validity(P: PHSystem) -> dict:
+    """The design model's validity band against the PDE (:mod:`phsdesign.plant.fidelity`);
+    a plant the exact model does not cover gets the reason instead."""
+    from ..errors import ConfigError
+    from ..plant.fidelity import design_validity
+
+    try:
+        return design_validity(P)
+    except (ConfigError, np.linalg.LinAlgError) as exc:
+        return {"valid_up_to": None, "reason": str(exc)}
 
 
 def state_feedback(cfg, P: PHSystem) -> np.ndarray:
@@ -353,6 +365,10 @@ def _design(cfg, n_c, plant) -> Design:
     t["riccati"] = time.perf_counter() - t0
 
     t0 = time.perf_counter()
+    validity = _validity(P)
+    t["model_validity"] = time.perf_counter() - t0
+
+    t0 = time.perf_counter()
     ctrl = spr_ph_form(A, B, C, K, ric.Qc)
     match = matching_errors(ctrl, A, B, C, K, Rc)
     kyp = kyp_certificate(ctrl)
@@ -370,6 +386,10 @@ def _design(cfg, n_c, plant) -> Design:
 
     diagnostics = {
         **rc_info,
+        "discretization": {**config_mod.resolve_discretization(
+            cfg["plant"].get("discretization")), "coordinates":
+            "grid values (Q = h diag(L))" if P.basis is None else "energy (Q = I)"},
+        "model_validity": validity,
         "riccati": {"method": ric.method, "relative_residual": ric.residual,
                     "iterations": ric.iterations,
                     "refinement_steps": ric.refinement_steps, "min_eig_Qc": ric.min_eig,
