@@ -7,7 +7,9 @@ Each ``benchmarks/bench_*.py`` module defines ``BENCHMARKS``: a list of dicts wi
   target_s  the issue's target in seconds, or None
   baseline  name of a case in the same run to divide by (ratio column), or None
   setup     optional callable run once before the case
-Prints a Markdown table of medians; ``--json FILE`` also writes the numbers.
+Prints a Markdown table of medians; ``--json FILE`` also writes the numbers. A module may
+also define ``REPORTS``: callables returning Markdown tables (not timings) printed after
+it.
 Run: python benchmarks/run.py [-k SUBSTRING] [--repeat N] [--json FILE]
 """
 
@@ -24,7 +26,7 @@ from pathlib import Path
 HERE = Path(__file__).resolve().parent
 
 
-def load_cases(filter_=None):
+def load_cases(filter_=None, reports=None):
     cases = []
     for path in sorted(HERE.glob("bench_*.py")):
         spec = importlib.util.spec_from_file_location(path.stem, path)
@@ -34,6 +36,8 @@ def load_cases(filter_=None):
             c = dict(c, module=path.stem)
             if filter_ is None or filter_ in c["name"]:
                 cases.append(c)
+        if reports is not None and (filter_ is None or filter_ in path.stem):
+            reports.extend(getattr(mod, "REPORTS", []))
     return cases
 
 
@@ -57,7 +61,8 @@ def main(argv=None):
     ap.add_argument("--repeat", type=int, default=None)
     ap.add_argument("--json", default=None)
     args = ap.parse_args(argv)
-    cases = load_cases(args.k)
+    reports = []
+    cases = load_cases(args.k, reports)
     rows, med = [], {}
     for c in cases:
         print(f"running {c['name']} ...", file=sys.stderr, flush=True)
@@ -81,6 +86,8 @@ def main(argv=None):
         out.append({"name": c["name"], "median_s": m, "min_s": mn, "runs": n,
                     "target_s": tgt, "baseline": base,
                     "baseline_median_s": med.get(base) if base else None})
+    for rep in reports:  # tables that are not timings (bench_fidelity.py)
+        print("\n" + rep())
     if args.json:
         Path(args.json).write_text(json.dumps(out, indent=2))
     return 0

@@ -358,7 +358,8 @@ def exact(target, config=None, overrides=(), omega=None, band: float | None = No
                 ev = np.linalg.eigvals(closed_loop(Ph, ctrl)[0])
                 w_end = float(eigenfrequencies(Ph).max())
                 wa = float(abs(ev[np.argmax(ev.real)].imag))
-                ends = branch_ends(P, Ph.h)
+                # the dispersion branch ends 2c/h are the staggered grid's
+                ends = branch_ends(P, Ph.h) if Ph.basis is None else np.zeros(0)
                 near = float(ends[np.argmin(np.abs(ends - wa))]) if ends.size else None
                 ref.append({"n_c": int(n), "w_end": w_end, "eigenvalues": ev,
                             "abscissa": float(ev.real.max()), "abscissa_frequency": wa,

@@ -25,7 +25,7 @@ def discretize(
     set_: list[str] | None = SetOpt,
     force: bool = ForceOpt,
 ):
-    """Discretize the plant (staggered grids) and write plant.npz."""
+    """Discretize the plant (plant.discretization) and write plant.npz."""
     from .. import files as io
     from .. import limits
     from ..plant.discretize import plant_summary
@@ -43,8 +43,14 @@ def discretize(
     io.save_config_beside(outdir, cfg, "plant")
     path = io.save_npz(outdir / "plant.npz", P.arrays())
     s = plant_summary(P)
-    say(f"{cfg['name']}: model {cfg['plant']['model']}, n_c = {P.n} "
-        f"({P.N} elements x {P.pde.n} variables), h = {P.h:.6g}, inputs "
+    if P.basis is None:
+        grid = f"({P.N} elements x {P.pde.n} variables), h = {P.h:.6g}"
+    else:
+        b = P.basis
+        grid = (f"({P.method}: {b.n_elements} element{'s' if b.n_elements > 1 else ''} of "
+                f"degree {b.degree}, {P.N} functions x {P.pde.n} variables, {b.mass} mass, "
+                "energy coordinates Q = I)")
+    say(f"{cfg['name']}: model {cfg['plant']['model']}, n_c = {P.n} {grid}, inputs "
         f"{', '.join(P.input_names)}")
     e = s["structure_errors"]
     say(f"structure: ||J+J^T||/||J|| = {e['J_skew']:.1e}, min eig Q = "

@@ -5,6 +5,7 @@ from __future__ import annotations
 import time
 from pathlib import Path
 
+import numpy as np
 import typer
 
 from ._common import ConfigOpt, ForceOpt, PlantSetOpt, command, say
@@ -70,9 +71,11 @@ def exact_cmd(
     c = res.convergence
     if c["observed_order"] is not None:
         e = [r["relative_error"][0] for r in c["rows"]]
+        order = c["observed_order"]
         say(f"  discretization: lowest mode error {e[0]:.2e} at n_c = "
             f"{c['rows'][0]['n_c']} .. {e[-1]:.2e} at n_c = {c['rows'][-1]['n_c']}, "
-            f"observed order {c['observed_order']:.3f}")
+            + (f"observed order {order:.3f}" if np.isfinite(order) and max(e) > 1e-12
+               else "at round-off (no order to observe)"))
     v = res.validity
     say(f"  design model G: error {res.error[0]:.2e} at {res.omega[0]:.3g} rad/s; "
         + (f"valid ({tol:g}) on {v[0]:.4g} .. {v[1]:.4g} rad/s" if v else

@@ -9,6 +9,7 @@ from .common import eigenvalue_axes, eigenvalue_panels
 from .design import design_eigenvalues
 from .digital import digital_figure
 from .exact import exact_figures
+from .fidelity import fidelity_figure
 from .reduce import reduce_figure, reduce_sweep_figure
 from .robust import robust_figure
 from .simulate import (
@@ -33,6 +34,7 @@ __all__ = [
     "energies",
     "error_norm",
     "exact_figures",
+    "fidelity_figure",
     "observer_error",
     "reduce_figure",
     "reduce_sweep_figure",

@@ -255,6 +255,8 @@ def _validity(P: PHSystem) -> dict:
     from ..errors import ConfigError
     from ..plant.fidelity import design_validity
 
+    if getattr(P, "pde", None) is None:
+        return {"valid_up_to": None, "reason": "the model has no PDE"}
     try:
         return design_validity(P)
     except (ConfigError, np.linalg.LinAlgError) as exc:
