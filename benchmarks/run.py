@@ -10,7 +10,7 @@ Each ``benchmarks/bench_*.py`` module defines ``BENCHMARKS``: a list of dicts wi
 Prints a Markdown table of medians; ``--json FILE`` also writes the numbers. A module may
 also define ``REPORTS``: callables returning Markdown tables (not timings) printed after
 it.
-Run: python benchmarks/run.py [-k SUBSTRING] [--repeat N] [--json FILE]
+Run: python benchmarks/run.py [-k SUBSTRING[|SUBSTRING...]] [--repeat N] [--json FILE]
 """
 
 from __future__ import annotations
@@ -34,9 +34,10 @@ def load_cases(filter_=None, reports=None):
         spec.loader.exec_module(mod)
         for c in mod.BENCHMARKS:
             c = dict(c, module=path.stem)
-            if filter_ is None or filter_ in c["name"]:
+            if filter_ is None or any(f in c["name"] for f in filter_.split("|")):
                 cases.append(c)
-        if reports is not None and (filter_ is None or filter_ in path.stem):
+        if reports is not None and (filter_ is None or any(f in path.stem for f in
+                                                            filter_.split("|"))):
             reports.extend(getattr(mod, "REPORTS", []))
     return cases
 
@@ -57,7 +58,8 @@ def time_case(c, repeat=None):
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("-k", default=None, help="only cases whose name contains this")
+    ap.add_argument("-k", default=None, help="only cases whose name contains this (or one "
+                    "of several, separated by |)")
     ap.add_argument("--repeat", type=int, default=None)
     ap.add_argument("--json", default=None)
     args = ap.parse_args(argv)

@@ -97,6 +97,14 @@ def design(
                                              else "") + f", {disc['coordinates']}): G "
         + (validity_text(val) if val.get("valid_up_to") is not None
            else f"not compared with the PDE ({val.get('reason')})") + " of the PDE's")
+    if val.get("covers_lowest_poles") is not None:
+        say(f"  the {val['lowest_poles']} lowest closed-loop poles lie below "
+            f"{val['lowest_poles_below']:.3g} rad/s: "
+            + ("inside the model's 1 % band" if val["covers_lowest_poles"] else
+               "NOT inside the model's 1 % band (what the design shows there is not what "
+               "the plant does; plant.discretization: spectral matches the PDE far "
+               "beyond)" if disc["method"] != "spectral" else
+               "NOT inside the model's 1 % band (raise plant.n_c)"))
     say(f"spectral abscissa: A {sa['A']:.3e}, A-BK {sa['A_BK']:.4g}, "
         f"A-LC {sa['A_LC']:.4g}")
     cc = r["cross_check"]

@@ -40,6 +40,15 @@ def fidelity_figure(rows, n_c: int = 80) -> Figure:
     ax.set_title(f"(a) design models with n_c = {n_c} against the PDE", fontsize=10)
     ax.grid(True, which="major", alpha=0.3)
     ax.legend(fontsize=8, loc="lower right")
+    never = [m for m in methods
+             if all(r.valid_1pct is None for r in rows if r.method == m)]
+    if never:
+        bx.text(0.98, 0.03, f"{', '.join(never)}: within 1 % nowhere, at every n_c",
+                transform=bx.transAxes, ha="right", va="bottom", fontsize=8, color="0.25")
+    sizes = sorted({r.n_c for r in rows})
+    bx.set_xticks(sizes)
+    bx.set_xticks([], minor=True)
+    bx.set_xticklabels([str(n) for n in sizes])
     bx.set_xlabel("n_c (states of the design model)")
     bx.set_ylabel("valid up to [rad/s]  (missing: nowhere)")
     bx.set_title("(b) band of validity against the model size", fontsize=10)

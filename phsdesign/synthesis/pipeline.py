@@ -263,6 +263,26 @@ def _validity(P: PHSystem) -> dict:
         return {"valid_up_to": None, "reason": str(exc)}
 
 
+#: The closed-loop poles whose band the design model must cover (as ``exact`` compares).
+ACTING_POLES = 8
+
+
+def _acting_band(validity: dict, A_K, A_L) -> dict:
+    """Adds where the controller acts: the frequency of the ACTING_POLES-th lowest pole
+    of the design loop (by the separation principle the eigenvalues of A - BK and
+    A - LC), and whether the model's 1 % band covers it."""
+    ev = np.concatenate([np.linalg.eigvals(A_K), np.linalg.eigvals(A_L)])
+    up = np.sort(np.abs(ev[ev.imag > 0].imag))
+    if not up.size:
+        return validity
+    w = float(up[min(ACTING_POLES, up.size) - 1])
+    v1 = (validity.get("valid_up_to") or {}).get("0.01")
+    return {**validity, "lowest_poles": min(ACTING_POLES, int(up.size)),
+            "lowest_poles_below": w,
+            "covers_lowest_poles": None if validity.get("valid_up_to") is None
+            else bool(v1 is not None and v1 >= w)}
+
+
 def state_feedback(cfg, P: PHSystem) -> np.ndarray:
     """K from ``design.K`` (file) or LQR with ``design.lqr`` weights."""
     if cfg["design"]["K"] is not None:
@@ -385,6 +405,7 @@ def _design(cfg, n_c, plant) -> Design:
         raise AssumptionError(f"recovered R_c is not positive definite (min eig "
                               f"{match['Rc_min_eig']:.3e})")
     t["controller"] = time.perf_counter() - t0
+    validity = _acting_band(validity, A_K, A_L)
 
     diagnostics = {
         **rc_info,
