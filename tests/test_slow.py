@@ -41,3 +41,16 @@ def test_sparse_route_at_20000_states():
     assert r.verdict.startswith("stable")
     assert r.baseline.verdict == "unstable"
     assert r.baseline.max_real > 1e3 * r.baseline.noise_floor
+
+
+@pytest.mark.slow
+def test_lumped_fem_plant_takes_the_sparse_route_at_20000_states():
+    """A fem design (degree 4, lumped mass) verified on its own family at N = 20000: the
+    plant is assembled sparse (banded J, R; Q = I), the certificate holds to round-off
+    and proves the loop stable, as for the staggered grid."""
+    d = phsdesign.design(phsdesign.load_config(
+        BEAM, ["plant.discretization={method: fem, degree: 4}", "design.R_c=auto"]))
+    r = V.verify(d, 20000, with_passivity=False)
+    assert r.loop.spectrum.method == "sparse"
+    assert r.loop.certificate["holds"] and r.loop.certificate["relative_residual"] < 1e-12
+    assert r.stable

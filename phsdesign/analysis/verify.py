@@ -410,6 +410,23 @@ def baseline_controller(src: ControllerSource, cfg: dict, baseline):
     return lqg_controller(cfg, model, state_feedback(cfg, model))
 
 
+def low_band_frequency(model: PHSystem, w_design: float) -> float:
+    """The top of the band a design model resolves, for the low-band decay rate: its
+    largest frequency on the staggered grid (the paper's reading); for a Galerkin model
+    the top of its 1 % band against the PDE (:mod:`phsdesign.plant.fidelity`), because
+    its largest eigenvalues are spectral outliers (3.9e6 rad/s for the spectral beam at
+    n_c = 80, valid to 1 % up to 2e5 rad/s)."""
+    if model.basis is None:
+        return w_design
+    from ..plant.fidelity import design_validity
+
+    try:
+        w = design_validity(model)["valid_up_to"]["0.01"]
+    except (ConfigError, np.linalg.LinAlgError):
+        return w_design
+    return w_design if w is None else min(float(w), w_design)
+
+
 def low_band_decay(loop: LoopResult, w_max: float) -> dict | None:
     """The decay rate of the modes below ``w_max`` (the design model's largest
     frequency): for a lossless plant and a strictly proper controller the abscissa tends
@@ -469,7 +486,8 @@ def verify(source, n_c: int, baseline=None, method: str = "auto", band: tuple | 
     t["load"] = time.perf_counter() - t0
     n_c = check_size(cfg, n_c)
     meth = pick_method(method, n_c + ctrl.n, ctrl.discrete)
-    w_design = design_frequency(design_model(src, cfg, config, overrides))
+    dmodel = design_model(src, cfg, config, overrides)
+    w_design = design_frequency(dmodel)
     if band is not None:
         band = tuple(float(b) for b in band)
         if not (len(band) == 2 and 0 <= band[0] < band[1] and np.isfinite(band[1])):
@@ -511,7 +529,7 @@ def verify(source, n_c: int, baseline=None, method: str = "auto", band: tuple | 
             bpas = passivity(bl_ctrl)
     design_n = src.design_model.n if src.design_model is not None else \
         ctrl.info.get("design_n_c")
-    low = low_band_decay(loop, w_design)
+    low = low_band_decay(loop, low_band_frequency(dmodel, w_design))
     ex = None
     if exact:
         from ..plant.exact import exact_plant

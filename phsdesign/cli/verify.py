@@ -54,7 +54,7 @@ def _verify_lines(r):
                    f"{s.noise_floor:.1e}")
         if r.low_band is not None:
             out.append(f"  low band (the {r.low_band['modes']} modes below "
-                       f"{r.low_band['w_max']:.3g} rad/s, the design model's range): "
+                       f"{r.low_band['w_max']:.3g} rad/s, the design model's band): "
                        f"max Re lambda = {r.low_band['max_real']:+.4e}")
     if r.exact is not None:
         e = r.exact
