@@ -11,7 +11,7 @@ plant:
   domain: [0.0, 0.3]
   parameters: {T: 3.4531e5, rho: 0.0643, EI: 37.0116, I_rho: 2.1485e-6}
   boundary: {left: clamped, right: [force, torque]}
-  discretization: spectral          # or staggered (the paper), {method: fem, degree: 4}
+  discretization: spectral          # or staggered (the paper), {method: fem, degree: 2}
   n_c: 80
 design:
   lqr: {Q: 0.8, R: 10.0}

@@ -65,6 +65,16 @@ def closed_loop(N: int, dense: bool) -> Estimate:
                     1.0 + 5e-4 * N)
 
 
+def plant_assembly(n: int, dense: bool) -> Estimate:
+    """Building a plant of ``n`` states: banded families (staggered, lumped fem) cost
+    little; a dense one (spectral, consistent mass: congruences with dense n x n factors)
+    costs like a dense closed loop (17.5 s at n = 2000 measured on a loaded machine)."""
+    if not dense:
+        return Estimate(f"a banded plant of {n} states", 2000.0 * n, 1e-6 * float(n))
+    return Estimate(f"a dense (spectral or consistent-mass) plant of {n} states",
+                    100e6 + 120.0 * n * n, 3e-9 * float(n) ** 3)
+
+
 def simulation(N: int, steps: int = 0) -> Estimate:
     """A sampled simulation of ``N`` states over ``steps`` samples (the steps: one
     matrix-vector product each at 1 GFLOP/s, 64 stored numbers each)."""

@@ -74,22 +74,59 @@ def test_lagrange_basis_interpolates_and_differentiates():
 @pytest.mark.parametrize("method,degree,mass", METHODS)
 @pytest.mark.parametrize("which", ["beam", "damped tapered beam", "wave", "general string"])
 def test_structure_and_energy_balance(which, method, degree, mass):
-    """J = -J^T, R = R^T >= 0, Q = I (energy coordinates), C = B^T Q, and
-    dH/dt = y^T u - e^T R e for random states and inputs, all to round-off."""
+    """As assembled (before any symmetrization): J = -J^T and R = R^T >= 0 to round-off,
+    Q = I (energy coordinates), and dH/dt = y^T u - e^T R e for random states and
+    inputs."""
     pde = _pdes()[which]
-    P = galerkin.discretize(pde, 12, method=method, degree=degree, mass=mass)
-    err = P.structure_errors()
-    assert err["J_skew"] == 0.0 and err["R_sym"] < 1e-15 and err["Q_sym"] == 0.0
-    assert err["R_min_eig"] >= -1e-12 * max(np.abs(P.R).max(), 1.0)
+    P = galerkin.discretize(pde, 12, method=method, degree=degree, mass=mass,
+                            symmetrize=False)
+    J, R = P.J, P.R
+    nJ, nR = np.abs(J).max(), max(np.abs(R).max(), 1e-300)
+    assert np.abs(J + J.T).max() <= 1e-14 * nJ
+    assert np.abs(R - R.T).max() <= 1e-14 * nR
+    assert np.linalg.eigvalsh(0.5 * (R + R.T)).min() >= -1e-12 * nR
     assert np.array_equal(P.Q, np.eye(P.n)) and np.allclose(P.C, P.B.T)
     rng = np.random.default_rng(1)
     x, u = rng.standard_normal(P.n), rng.standard_normal(P.m)
     dH = x @ P.Q @ (P.A @ x + P.B @ u)
     e = P.Q @ x
-    rhs = (P.C @ x) @ u - e @ P.R @ e
+    rhs = (P.C @ x) @ u - e @ R @ e
     assert abs(dH - rhs) <= 1e-12 * (abs(dH) + np.abs(P.A @ x).max() * np.abs(x).max())
     if which.startswith("damped"):
         assert np.abs(P.R).max() > 0
+    S = galerkin.discretize(pde, 12, method=method, degree=degree, mass=mass)
+    assert np.abs(S.J - J).max() <= 1e-14 * nJ  # the symmetrization moves round-off only
+
+
+def _pde_error(P, w):
+    from phsdesign.plant.fidelity import model_error
+
+    return model_error(P, np.atleast_1d(w), rtol=1e-12)[0]
+
+
+@pytest.mark.parametrize("which,w", [("damped tapered beam", [50.0, 500.0, 2e3]),
+                                     ("general string", [0.3, 1.0, 3.0]),
+                                     ("wave", [0.3, 1.0, 3.0])])
+def test_galerkin_models_against_the_pde(which, w):
+    """G(s) of the Galerkin models against the PDE's own transfer matrix (its
+    fundamental matrix, phsdesign.plant.exact: an independent route, damping and
+    varying coefficients included): spectral to 1e-9 at N = 24, fem of degree 3 with
+    an error falling at least 2^5 times when the elements double."""
+    pde = _pdes()[which]
+    assert _pde_error(galerkin.discretize(pde, 24, "spectral"), w).max() < 1e-9
+    e1 = _pde_error(galerkin.discretize(pde, 12, "fem", 3), w).max()
+    e2 = _pde_error(galerkin.discretize(pde, 24, "fem", 3), w).max()
+    assert e2 < e1 / 2**5 and e2 < 1e-4
+
+
+def test_general_plant_in_another_variable_order_and_sign():
+    """A string written as [momentum, strain] with P1 = -[[0, 1], [1, 0]] is the same
+    plant up to the sign convention of its port: its G matches its own PDE."""
+    pde = models.general(["p", "q"], ["momentum", "strain"], -np.array([[0, 1], [1, 0]]),
+                         np.zeros((2, 2)), np.zeros((2, 2)), [1.0, 2.0], (0.0, 1.0), {"q": "q"})
+    for method, degree in (("spectral", None), ("fem", 2)):
+        P = galerkin.discretize(pde, 16, method, degree)
+        assert _pde_error(P, [0.5, 2.0]).max() < (1e-10 if method == "spectral" else 1e-3)
 
 
 def test_lumped_fem_is_sparse_and_matches_dense():
@@ -238,8 +275,9 @@ def test_config_forms_and_errors():
 
 
 def test_paper_config_stays_staggered(beam1):
-    """The paper's configs resolve to its own scheme, and the design is exactly the
-    staggered grid's (the same matrices as discretize)."""
+    """The paper's configs resolve to its own scheme, and build_plant dispatches the
+    default to the staggered grid itself (the same matrices, bit for bit). The paper's
+    figures are checked against its stated settings in test_paper.py."""
     assert beam1.config["plant"]["discretization"] == {"method": "staggered"}
     P = staggered(beam1.plant.pde, 20)
     assert np.array_equal(beam1.plant.J, P.J) and np.array_equal(beam1.plant.Q, P.Q)
@@ -333,3 +371,36 @@ def test_pde_loop_poles_match_the_spectral_design_loop(spectral_beam):
     assert cl.certified
     d = design_loop_distance(cl.roots, spectral_beam.plant, ctrl)
     assert d["modes"] == 8 and d["max_relative_distance"] < 1e-6
+
+
+def test_sizes_and_overrides_of_the_family():
+    """Every size a command takes is checked against the fem degree (naming its key),
+    an override below a discretization given by name keeps the name as the method, and
+    the spectral model's h is (b - a) / N (so that orders fitted against h see N)."""
+    beam = ROOT / "configs" / "beam.yaml"
+    with pytest.raises(ConfigError, match=r"verify\.n_c: expected a multiple of 16"):
+        phsdesign.load_config(beam, ["plant.discretization={method: fem, degree: 4}"])
+    with pytest.raises(ConfigError, match=r"simulate\.plant_n_c: expected a multiple of 12"):
+        phsdesign.load_config(beam, ["plant.discretization={method: fem, degree: 3}",
+                                     "plant.n_c=84", "verify.n_c=96"])
+    cfg = phsdesign.load_config(ROOT / "configs" / "beam_spectral.yaml",
+                                ["plant.discretization.mass=lumped"])
+    assert cfg["plant"]["discretization"] == {"method": "spectral", "mass": "lumped"}
+    from phsdesign.analysis.verify import check_size
+    fem = phsdesign.load_config(beam, ["plant.discretization={method: fem, degree: 2}"])
+    with pytest.raises(ConfigError, match=r"--nc: expected a multiple of 8"):
+        check_size(fem, 84, "--nc")
+    assert galerkin.discretize(models.wave(), 10, "spectral").h == pytest.approx(0.1)
+
+
+def test_dense_families_are_estimated_dense(spectral_beam):
+    """verify's estimate of a spectral (dense) plant counts its assembly and its dense
+    loop: 40000 states are refused at once instead of running for hours, while the
+    banded staggered plant of the same size is not."""
+    from phsdesign import limits
+    from phsdesign.analysis.verify import estimate
+
+    ctrl = spectral_beam.controller()
+    dense = estimate(ctrl, [40000], cfg=spectral_beam.config)
+    banded = estimate(ctrl, [40000], cfg=phsdesign.load_config(ROOT / "configs" / "beam.yaml"))
+    assert dense.seconds > limits.max_seconds() > banded.seconds

@@ -37,7 +37,7 @@ def test_every_command_on_a_galerkin_design(runner, tmp_path, monkeypatch, disc)
 
     # refined plants of the design's own family, and of another one
     v = ok(runner.invoke(app, ["verify", d, "--nc", "40", "--no-plot"]))
-    assert "stable" in v.stdout
+    assert ": stable" in v.stdout
     v2 = ok(runner.invoke(app, ["verify", d, "--nc", "40", "--discretization", "staggered",
                                 "--no-plot"]))
     assert ": stable" in v2.stdout
@@ -72,8 +72,13 @@ def test_sweep_over_discretizations(runner, tmp_path):
     ok(runner.invoke(app, ["sweep", str(WAVE), "--grid",
                            "plant.discretization=staggered,spectral", "--grid",
                            "design.R_c=0.5", "--out", str(out)]))
-    text = (out / "sweep.csv").read_text()
-    assert "staggered" in text and "spectral" in text
+    import csv
+
+    rows = {r["plant.discretization"]: r for r in csv.DictReader((out / "sweep.csv").open())}
+    assert set(rows) == {"staggered", "spectral"}
+    assert all(r["status"] == "ok" for r in rows.values())
+    # two different design models: the observer decay rates differ (energy coordinates)
+    assert rows["staggered"]["abscissa_A_LC"] != rows["spectral"]["abscissa_A_LC"]
 
 
 def test_bad_discretization_is_one_line(runner, tmp_path):

@@ -98,9 +98,13 @@ VERDICTS = (VERDICT_STABLE, VERDICT_CERT_ONLY, VERDICT_UNSTABLE, VERDICT_EIG_ONL
 
 
 def check_size(cfg, n_c, key="n_c (--nc)") -> int:
-    """A plant size must be a positive multiple of the number of state variables."""
+    """A plant size must be a positive multiple of the number of state variables (and,
+    for fem elements of degree p, of p times that number)."""
     plant = cfg["plant"]
-    return config_mod.check_state_size(n_c, config_mod.n_variables(plant), plant["model"], key)
+    nv = config_mod.n_variables(plant)
+    n = config_mod.check_state_size(n_c, nv, plant["model"], key)
+    return config_mod.check_discretization_size(
+        n, nv, config_mod.resolve_discretization(plant.get("discretization")), key)
 
 
 # ------------------------------------------------------------------ one pair
@@ -216,15 +220,20 @@ def pick_method(method: str, n_total: int, discrete: bool = False) -> str:
     return method
 
 
-def estimate(ctrl: Controller, sizes, method: str = "auto"):
+def estimate(ctrl: Controller, sizes, method: str = "auto", cfg: dict | None = None):
     """:class:`~phsdesign.limits.Estimate` of verifying ``ctrl`` on plants of ``sizes``
-    (the closed loops, dense or sparse as :func:`pick_method` picks them)."""
+    (the closed loops, dense or sparse as :func:`pick_method` picks them). With the
+    plant's ``cfg``, a dense discretization (spectral, consistent mass) is estimated as
+    dense, its assembly included: its sparse route holds dense matrices."""
     from .. import limits
 
+    dense_plant = cfg is not None and config_mod.dense_discretization(cfg["plant"])
     total = None
     for n in sizes:
         N = int(n) + ctrl.n
-        e = limits.closed_loop(N, pick_method(method, N, ctrl.discrete) == "dense")
+        e = limits.closed_loop(N, dense_plant or
+                               pick_method(method, N, ctrl.discrete) == "dense")
+        e = e + limits.plant_assembly(int(n), dense_plant)
         total = e if total is None else total + e
     return total
 

@@ -74,8 +74,9 @@ def exact_cmd(
         order = c["observed_order"]
         say(f"  discretization: lowest mode error {e[0]:.2e} at n_c = "
             f"{c['rows'][0]['n_c']} .. {e[-1]:.2e} at n_c = {c['rows'][-1]['n_c']}, "
-            + (f"observed order {order:.3f}" if np.isfinite(order) and max(e) > 1e-12
-               else "at round-off (no order to observe)"))
+            + ("at round-off (no order to observe)" if max(e) <= 1e-12 else
+               f"observed order {order:.3f}" if np.isfinite(order) else
+               "observed order undefined"))
     v = res.validity
     say(f"  design model G: error {res.error[0]:.2e} at {res.omega[0]:.3g} rad/s; "
         + (f"valid ({tol:g}) on {v[0]:.4g} .. {v[1]:.4g} rad/s" if v else

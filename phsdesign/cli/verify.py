@@ -151,7 +151,7 @@ def verify_cmd(
         V.check_size(cfg, n, key="--sweep")
     from .. import limits
 
-    limits.check(V.estimate(src.controller, [*(sizes or []), *swept], method),
+    limits.check(V.estimate(src.controller, [*(sizes or []), *swept], method, cfg),
                  "--sweep" if swept else "--nc", force)
     bnd = None if band is None else (0.0, band)
     outdir = files.check_output_dir(default_out(src, out))

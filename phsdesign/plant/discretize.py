@@ -39,7 +39,7 @@ class PHSystem:
         Variable name -> coordinates of its N grid points (Galerkin: the nodes of its
         nodal basis functions).
     h : float
-        Grid step (Galerkin: element length).
+        Grid step (fem: element length; spectral: (b - a) / N).
     N : int
         Functions per state variable; n_c = N * (number of variables).
     pde : PortHamiltonianPDE

@@ -60,7 +60,9 @@ def model_validity(model, w_low: float, w_high: float, points: int = POINTS,
     """The validity band of ``model`` on w in [w_low, w_high] (log-spaced ``points``).
 
     Returns ``{"line", "omega": [lo, hi], "valid_up_to": {"0.01": w, "1e-06": w},
-    "covers_grid": {...}, "max_error": e, "error_at": {"1e3": e, ...}}``: ``valid_up_to``
+    "covers_grid": {...}, "max_error": e, "error_below": {"1000": e, ...},
+    "evaluated_up_to", "truncated"}`` (the scan stops at the first chunk beyond 1 %, so
+    ``max_error`` and ``error_below`` cover the frequencies evaluated): ``valid_up_to``
     is None when the model is off by more than the tolerance already at ``w_low``
     ("nowhere"), and equal to ``w_high`` with ``covers_grid`` true when it holds on the
     whole grid.
@@ -82,7 +84,10 @@ def model_validity(model, w_low: float, w_high: float, points: int = POINTS,
             break
     err, est = np.concatenate(errs), np.concatenate(ests)
     omega = omega[:err.size]
+    # the scan may stop early (beyond 1 %): the figures below hold up to the last
+    # frequency evaluated, ``evaluated_up_to``, not to w_high
     out = {"line": line, "omega": [float(w_low), float(w_high)], "points": int(err.size),
+           "evaluated_up_to": float(omega[-1]), "truncated": bool(err.size < points),
            "valid_up_to": {}, "covers_grid": {},
            "max_error": float(err.max()), "exact_error_estimate": float(np.max(est))}
     for tol in TOLERANCES:
@@ -90,7 +95,8 @@ def model_validity(model, w_low: float, w_high: float, points: int = POINTS,
         out["valid_up_to"][f"{tol:g}"] = w
         out["covers_grid"][f"{tol:g}"] = bool(err.size == points and np.all(err <= tol))
     out["error_below"] = {f"{w:g}": float(err[omega <= w].max())
-                          for w in (1e3, 1e4, 1e5, 1e6) if np.any(omega <= w)}
+                          for w in (1e3, 1e4, 1e5, 1e6)
+                          if np.any(omega <= w) and (w <= omega[-1] or err.size == points)}
     return out
 
 

@@ -227,14 +227,16 @@ def _rules(p: int, mass: str, varying: bool) -> dict:
 
 
 def discretize(pde: PortHamiltonianPDE, N: int, method: str = "fem", degree: int | None = 1,
-               mass: str | None = None, sparse: bool = False):
+               mass: str | None = None, sparse: bool = False, symmetrize: bool = True):
     """The mixed Galerkin model of ``pde`` with N functions per variable.
 
     Returns a :class:`~phsdesign.plant.discretize.PHSystem` in energy coordinates
     (Q = I) whose ``basis`` is a :class:`GalerkinBasis`. ``method``: ``fem`` (elements
     of ``degree`` p) or ``spectral`` (one element of degree N). ``mass``: ``lumped``
     or ``consistent`` (defaults: lumped for fem, consistent for spectral). ``sparse``
-    returns CSR matrices (dense content for a consistent mass).
+    returns CSR matrices (dense content for a consistent mass). ``symmetrize=False``
+    returns J and R as assembled, before their round-off asymmetry is removed (the
+    tests check that assembly, not the symmetrization).
     """
     from .discretize import PHSystem
 
@@ -344,8 +346,9 @@ def discretize(pde: PortHamiltonianPDE, N: int, method: str = "fem", degree: int
 
     J = assemble(Jb)
     R = assemble(Rb)
-    J = 0.5 * (J - J.T)
-    R = 0.5 * (R + R.T)
+    if symmetrize:
+        J = 0.5 * (J - J.T)
+        R = 0.5 * (R + R.T)
 
     nc = n * N
     Bcols = []
@@ -382,7 +385,7 @@ def discretize(pde: PortHamiltonianPDE, N: int, method: str = "fem", degree: int
         JS = J[:, idx]
         Cm = sps.block_diag(mids, format="csr") if lumped else sla.block_diag(*mids)
         Rk = JS @ Cm @ JS.T
-        R = R + 0.5 * (Rk + Rk.T)
+        R = R + (0.5 * (Rk + Rk.T) if symmetrize else Rk)
 
     if lumped and not sparse:
         J, R = J.toarray(), R.toarray()
@@ -395,7 +398,10 @@ def discretize(pde: PortHamiltonianPDE, N: int, method: str = "fem", degree: int
         Q = np.eye(nc)
     basis = GalerkinBasis(method, edges, p, mass, tuple(kinds), tuple(Ts), rules)
     grid = {name: basis.node_positions(kinds[i]) for i, name in enumerate(pde.variables)}
-    return PHSystem(J=J, R=R, Q=Q, B=B, grid=grid, h=float((b - a) / E), N=N, pde=pde,
+    # h: the element length of fem; for the one spectral element the mean spacing of its
+    # N functions, so that orders fitted against h (exact's convergence table) see N grow
+    h = float((b - a) / (N if method == "spectral" else E))
+    return PHSystem(J=J, R=R, Q=Q, B=B, grid=grid, h=h, N=N, pde=pde,
                     input_names=tuple(pde.ports),
                     output_names=tuple(pde.output_names.get(p_, p_) for p_ in pde.ports),
                     basis=basis)

@@ -278,13 +278,25 @@ def set_dotted(d: dict, path, value):
     cur[path[-1]] = value
 
 
+def _set_override(raw: dict, keys, value):
+    """:func:`set_dotted`, except that a key below a discretization given by its name
+    (``plant.discretization: spectral``, then ``plant.discretization.mass=lumped``)
+    keeps the name as the method instead of replacing it."""
+    keys = list(keys)
+    plant = raw.get("plant")
+    if len(keys) > 2 and keys[:2] == ["plant", "discretization"] and \
+            isinstance(plant, dict) and isinstance(plant.get("discretization"), str):
+        plant["discretization"] = {"method": plant["discretization"]}
+    set_dotted(raw, keys, value)
+
+
 def apply_overrides(cfg: dict, overrides) -> dict:
     """A resolved config with dotted overrides (``['plant.parameters.T=3e5', ...]`` or
     (path, value) pairs) applied and resolved again (files are not re-checked)."""
     raw = copy.deepcopy(cfg)
     for ov in overrides:
         keys, val = parse_override(ov) if isinstance(ov, str) else ov
-        set_dotted(raw, list(keys), val)
+        _set_override(raw, keys, val)
     return resolve(raw, check_files=False)
 
 
@@ -293,7 +305,7 @@ def load_config(path, overrides=()) -> dict:
     raw = read_yaml(path)
     for ov in overrides:
         keys, val = parse_override(ov) if isinstance(ov, str) else ov
-        set_dotted(raw, list(keys), val)
+        _set_override(raw, keys, val)
     if raw.get("name") is None:
         raw["name"] = Path(path).stem
     return resolve(raw, base_dir=Path(path).resolve().parent)
@@ -514,6 +526,13 @@ def resolve_discretization(value, key: str = "plant.discretization") -> dict:
     return out
 
 
+def dense_discretization(plant: dict) -> bool:
+    """The plant's discretization gives dense matrices (spectral: one element couples
+    every function; fem with a consistent mass: M^-1 is dense)."""
+    d = resolve_discretization(plant.get("discretization"))
+    return d["method"] == "spectral" or d.get("mass") == "consistent"
+
+
 def check_discretization_size(n_c: int, nv: int, disc: dict, key: str) -> int:
     """``fem`` elements of degree p have p functions per variable: n_c must be a
     multiple of nv p. ConfigError naming ``key``."""
@@ -699,6 +718,7 @@ def _resolve_verify(raw, plant, nc):
                           f"a list of {len(vals)}")
     for v in vals:
         check_state_size(v, nv, plant["model"], "verify.n_c")
+        check_discretization_size(v, nv, plant["discretization"], "verify.n_c")
     bl = d["baseline"]
     if not isinstance(bl, dict):
         raise ConfigError("verify.baseline", "a mapping {Q:, R:}", repr(bl))
@@ -756,6 +776,7 @@ def _resolve_simulate(raw, plant):
     pn = d["plant_n_c"]
     nv = n_variables(plant)
     check_state_size(pn, nv, plant["model"], "simulate.plant_n_c")
+    check_discretization_size(pn, nv, plant["discretization"], "simulate.plant_n_c")
     df = d["deformation"]
     if not isinstance(df, dict):
         raise ConfigError("simulate.deformation", "a mapping {t_end:, step_time:}", repr(df))
