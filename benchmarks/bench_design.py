@@ -1,7 +1,9 @@
 """Design pipeline timings (issue 3 targets).
 
 - ``design beam.yaml (process)``: the whole ``phsdesign design configs/beam.yaml``
-  process, plot included; target 2 s.
+  process, plot included; target 2 s; its ratio to the bare imports of numpy,
+  scipy.linalg, matplotlib, yaml and typer (issue 22: at most 1.6x; the ratio column is
+  their median over this one's).
 - ``design compute n_c=80``: discretize + LQR + Assump:Rc + Riccati (+ cross-check) +
   controller, in process; target 0.2 s. Baseline: the bare solver calls
   (control.lqr + scipy solve_continuous_are on the dual equation), no checks.
@@ -44,6 +46,13 @@ def _process():
                    check=True, capture_output=True, cwd=_tmp)
 
 
+def _imports():
+    """The import floor of issue 22: the bare imports a design needs, python-control not
+    among them."""
+    subprocess.run([sys.executable, "-c", "import numpy, scipy.linalg, matplotlib, yaml, "
+                    "typer"], check=True, capture_output=True, cwd=_tmp)
+
+
 def _bare():
     import control
     P = phsdesign.build_plant(cfg80)
@@ -55,7 +64,10 @@ def _bare():
 
 
 BENCHMARKS = [
-    dict(name="design beam.yaml (process)", func=_process, repeat=5, target_s=2.0),
+    dict(name="bare imports numpy scipy.linalg matplotlib yaml typer (process)",
+         func=_imports, repeat=5, target_s=None),
+    dict(name="design beam.yaml (process)", func=_process, repeat=5, target_s=2.0,
+         baseline="bare imports numpy scipy.linalg matplotlib yaml typer (process)"),
     dict(name="bare solver calls n_c=80", func=_bare, repeat=7, target_s=None),
     dict(name="design compute n_c=80", func=lambda: design(cfg80), repeat=7, target_s=0.2,
          baseline="bare solver calls n_c=80"),

@@ -1,7 +1,12 @@
 """State feedback K (Assump:A_BK) and the PBH controllability/observability tests.
 
-K comes from python-control's ``lqr`` (cost x^T Q x + u^T R u + 2 x^T N u), or from a
-user's file: Assump:A_BK only asks that A - B K be Hurwitz, whatever made it.
+K comes from an LQR (cost x^T Q x + u^T R u + 2 x^T N u), or from a user's file:
+Assump:A_BK only asks that A - B K be Hurwitz, whatever made it. The LQR calls SLICOT
+(slycot) directly, exactly as python-control's ``lqr`` does when slycot is installed
+(sb02mt + sb02md, or sg02ad with a cross term), so K is the same to the last bit
+(tested) without importing python-control, whose import took 1.2-1.8 s of every design;
+without slycot it falls back to scipy's ``solve_continuous_are``, as python-control
+does.
 """
 
 from __future__ import annotations
@@ -16,23 +21,47 @@ def spectral_abscissa(M: np.ndarray) -> float:
     return float(np.linalg.eigvals(M).real.max())
 
 
-def lqr_gain(A, B, Q, R, N=None) -> np.ndarray:
-    """LQR gain K = R^-1 (B^T S + N^T) by ``control.lqr``."""
-    import control
-
-    args = (A, B, Q, R) if N is None else (A, B, Q, R, N)
+def _lqr_riccati(A, B, Q, R, N):
+    """(X, backend): the stabilizing solution of the LQR's Riccati equation."""
+    n, m = B.shape
     try:
-        K, _, _ = control.lqr(*args)
+        import slycot
+    except ImportError:  # python-control's own fallback
+        import scipy.linalg as sla
+
+        return sla.solve_continuous_are(A, B, Q, R, s=N), "scipy"
+    if N is None:
+        G = slycot.sb02mt(n, m, B, R)[-1]                 # G = B R^-1 B^T
+        X = slycot.sb02md(n, A, G, Q, "C", sort="S")[0]
+    else:
+        X = slycot.sg02ad("C", "B", "N", "U", "N", "N", "S", "R", n, m, 0, A, np.eye(n),
+                          B, Q, R, N)[1]
+    return X, "slycot"
+
+
+def lqr_gain(A, B, Q, R, N=None) -> np.ndarray:
+    """LQR gain K = R^-1 (B^T X + N^T), X the stabilizing Riccati solution (the
+    computation of python-control's ``lqr``, module docstring)."""
+    import scipy.linalg as sla
+
+    A = np.array(A, ndmin=2, dtype=float)
+    B = np.array(B, ndmin=2, dtype=float)
+    Q = np.array(Q, ndmin=2, dtype=float)
+    R = np.array(R, ndmin=2, dtype=float)
+    N = None if N is None else np.array(N, ndmin=2, dtype=float)
+    try:
+        X, _ = _lqr_riccati(A, B, Q, R, N)
+        K = sla.solve(R, B.T) @ X if N is None else sla.solve(R, B.T @ X + N.T)
     except (ArithmeticError, np.linalg.LinAlgError, ValueError) as exc:
         # slycot's SlycotArithmeticError (an ArithmeticError) or scipy's failure: the
         # weights give a Riccati equation the solver cannot order or solve
         msg = " ".join(str(exc).split()) or type(exc).__name__
-        raise SolverError(f"LQR (control.lqr) found no stabilizing solution for the "
-                          f"weights design.lqr: {msg}") from None
+        raise SolverError(f"LQR found no stabilizing solution for the weights "
+                          f"design.lqr: {msg}") from None
     K = np.asarray(K, dtype=float)
     if not np.all(np.isfinite(K)):
-        raise SolverError("LQR (control.lqr) returned a gain with inf or nan entries for "
-                          "the weights design.lqr")
+        raise SolverError("LQR returned a gain with inf or nan entries for the weights "
+                          "design.lqr")
     return K
 
 

@@ -316,11 +316,6 @@ def _design(cfg, n_c, plant) -> Design:
     A, B, C = P.A, P.B, P.C
     t["discretize"] = time.perf_counter() - t0
 
-    if cfg["design"]["K"] is None:
-        t0 = time.perf_counter()
-        import control  # noqa: F401  (about 0.8 s on a cold start: not the LQR's cost)
-
-        t["import_control"] = time.perf_counter() - t0
     t0 = time.perf_counter()
     K = state_feedback(cfg, P)
     A_K = A - B @ K
