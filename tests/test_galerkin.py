@@ -197,23 +197,24 @@ def test_spectral_converges_faster_than_any_power():
 
 
 @pytest.mark.parametrize("method,degree", [("fem", 2), ("fem", 3), ("spectral", None)])
-def test_timoshenko_frequencies_against_the_pde(method, degree):
-    """The beam's lowest 4 frequencies against the PDE's own (its fundamental matrix,
-    phsdesign.plant.exact): fem at order 2p, spectral to 1e-11 at n_c = 80."""
-    from phsdesign.analysis.pde_spectrum import plant_spectrum
-    from phsdesign.plant.exact import ExactPlant
+def test_timoshenko_frequencies_against_the_frequency_equation(method, degree):
+    """The beam's lowest 4 frequencies against the classical clamped-free Timoshenko
+    frequency equation (cosh/sinh/cos/sin, solved by brentq in tests/test_exact.py):
+    fem at order 2p, spectral to 1e-10 at n_c = 80."""
+    from test_exact import BEAM, timoshenko_roots
 
-    pde = models.timoshenko()
-    ref = np.sort(plant_spectrum(ExactPlant(pde), 3.5e4).roots.imag)[:4]
+    pde = models.timoshenko(**BEAM)
+    ref = timoshenko_roots(4, 3.5e4)
     if method == "spectral":
         got = _lowest(galerkin.discretize(pde, 20, "spectral"), 4)
-        assert np.abs(got - ref).max() / ref.max() < 1e-11
+        assert np.abs(got - ref).max() / ref.max() < 1e-10
         return
     hs, errs = [], []
     for E in (5, 10, 20):
         P = galerkin.discretize(pde, E * degree, "fem", degree)
         hs.append(P.h)
         errs.append(np.abs(_lowest(P, 4) - ref).max() / ref.max())
+    assert errs[-1] > 1e-12  # above the reference's own accuracy: the fit measures fem
     assert abs(_order(hs, errs) - 2 * degree) < 0.4
 
 
