@@ -375,23 +375,39 @@ def test_pde_loop_poles_match_the_spectral_design_loop(spectral_beam):
 
 
 def test_sizes_and_overrides_of_the_family():
-    """Every size a command takes is checked against the fem degree (naming its key),
-    an override below a discretization given by name keeps the name as the method, and
-    the spectral model's h is (b - a) / N (so that orders fitted against h see N)."""
+    """Every size is checked against the fem degree where it is built, naming its key
+    (a design verified on another family keeps its own sizes); an override below a
+    discretization given by name keeps the name as the method; the spectral model's h
+    is (b - a) / N (so that orders fitted against h see N)."""
+    from phsdesign.analysis.simulate import plant_for, scenario
+    from phsdesign.analysis.verify import check_size
+
     beam = ROOT / "configs" / "beam.yaml"
-    with pytest.raises(ConfigError, match=r"verify\.n_c: expected a multiple of 16"):
-        phsdesign.load_config(beam, ["plant.discretization={method: fem, degree: 4}"])
-    with pytest.raises(ConfigError, match=r"simulate\.plant_n_c: expected a multiple of 12"):
-        phsdesign.load_config(beam, ["plant.discretization={method: fem, degree: 3}",
-                                     "plant.n_c=84", "verify.n_c=96"])
+    fem3 = phsdesign.load_config(beam, ["plant.discretization={method: fem, degree: 3}"])
+    with pytest.raises(ConfigError, match=r"^plant\.n_c: expected a multiple of 12"):
+        config_mod.build_plant(fem3)
+    with pytest.raises(ConfigError, match=r"^verify\.n_c: expected a multiple of 12"):
+        check_size(fem3, fem3["verify"]["n_c"], "verify.n_c")
+    with pytest.raises(ConfigError, match=r"^--nc: expected a multiple of 12.*use 84"):
+        check_size(fem3, 80, "--nc")
+    with pytest.raises(ConfigError, match=r"simulate\.plant_n_c \(--nc\): expected a "
+                       r"multiple of 12"):
+        plant_for(fem3, scenario(fem3))
+    assert check_size(fem3, 96, "--nc") == 96
     cfg = phsdesign.load_config(ROOT / "configs" / "beam_spectral.yaml",
                                 ["plant.discretization.mass=lumped"])
     assert cfg["plant"]["discretization"] == {"method": "spectral", "mass": "lumped"}
-    from phsdesign.analysis.verify import check_size
-    fem = phsdesign.load_config(beam, ["plant.discretization={method: fem, degree: 2}"])
-    with pytest.raises(ConfigError, match=r"--nc: expected a multiple of 8"):
-        check_size(fem, 84, "--nc")
     assert galerkin.discretize(models.wave(), 10, "spectral").h == pytest.approx(0.1)
+
+
+def test_exact_refined_sizes_fit_the_family():
+    from phsdesign.analysis.exact import REFINED, refined_sizes
+
+    fem2 = phsdesign.load_config(ROOT / "configs" / "beam.yaml",
+                                 ["plant.discretization={method: fem, degree: 2}"])
+    assert refined_sizes(fem2, REFINED) == [104, 200, 400]
+    assert refined_sizes(phsdesign.load_config(ROOT / "configs" / "beam.yaml"),
+                         REFINED) == list(REFINED)
 
 
 def test_dense_families_are_estimated_dense(spectral_beam):

@@ -51,8 +51,6 @@ def test_every_command_on_a_galerkin_design(runner, tmp_path, monkeypatch, disc)
     assert ex["stable_in_band"]
     assert ex["design_loop_vs_pde"]["max_relative_distance"] < (
         1e-4 if method == "spectral" else 5e-2)
-    if method == "fem":
-        return
     ok(runner.invoke(app, ["reduce", d, "--order", "4", "--nc", "40", "--no-plot",
                            "--out", str(tmp_path / "r")]))
     red = json.loads((tmp_path / "r" / "reduce.json").read_text())
@@ -87,3 +85,16 @@ def test_bad_discretization_is_one_line(runner, tmp_path):
     assert res.exit_code == 2
     assert res.stderr.count("\n") == 1 and "plant.discretization" in res.stderr
     assert "staggered" in res.stderr  # the valid choices are named
+
+
+def test_exact_on_a_beam_fem_design(runner, tmp_path):
+    """The refined loops of exact fit the family (beam, degree 2: 100 -> 104 states)."""
+    d = str(tmp_path / "b")
+    ok(runner.invoke(app, ["design", str(ROOT / "configs" / "beam.yaml"), "--set",
+                           "plant.discretization={method: fem, degree: 2}", "--set",
+                           "plant.n_c=40", "--set", "design.R_c=auto", "--out", d,
+                           "--no-plot"]))
+    ok(runner.invoke(app, ["exact", d, "--band", "5e3", "--no-plot"]))
+    ex = json.loads((tmp_path / "b" / "exact.json").read_text())
+    assert [r["n_c"] for r in ex["refined"]] == [104, 200, 400]
+    assert ex["stable_in_band"]

@@ -30,6 +30,18 @@ def test_lqr_gain_is_python_controls(cross):
     assert np.linalg.eigvals(P.A - P.B @ K).real.max() < 0
 
 
+@pytest.mark.parametrize("cross", [False, True])
+def test_lqr_gain_without_slycot_is_python_controls_scipy_route(cross, monkeypatch):
+    """Where slycot is missing (other platforms) the scipy route is python-control's
+    scipy route, formula for formula."""
+    P = phsdesign.build_plant(phsdesign.load_config(ROOT / "configs" / "wave.yaml"))
+    Q, R = np.eye(P.n), np.eye(P.m)
+    N = 0.01 * np.ones((P.n, P.m)) if cross else None
+    Kc = control.lqr(P.A, P.B, Q, R, *(() if N is None else (N,)), method="scipy")[0]
+    monkeypatch.setitem(sys.modules, "slycot", None)  # import slycot -> ImportError
+    assert np.array_equal(lqr_gain(P.A, P.B, Q, R, N), Kc)
+
+
 def test_lqr_failure_is_a_solver_error():
     A = np.array([[1.0, 0.0], [0.0, 2.0]])
     B = np.array([[1.0], [0.0]])  # the mode at 2 is not stabilizable

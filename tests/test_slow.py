@@ -45,11 +45,11 @@ def test_sparse_route_at_20000_states():
 
 @pytest.mark.slow
 def test_lumped_fem_plant_takes_the_sparse_route_at_20000_states():
-    """A fem design (degree 4, lumped mass) verified on its own family at N = 20000: the
+    """A fem design (degree 5, lumped mass) verified on its own family at N = 20000: the
     plant is assembled sparse (banded J, R; Q = I), the certificate holds to round-off
     and proves the loop stable, as for the staggered grid."""
     d = phsdesign.design(phsdesign.load_config(
-        BEAM, ["plant.discretization={method: fem, degree: 4}", "design.R_c=auto"]))
+        BEAM, ["plant.discretization={method: fem, degree: 5}", "design.R_c=auto"]))
     r = V.verify(d, 20000, with_passivity=False)
     assert r.loop.spectrum.method == "sparse"
     assert r.loop.certificate["holds"] and r.loop.certificate["relative_residual"] < 1e-12

@@ -54,15 +54,44 @@ BAND_FACTOR = 5.0
 REFINED = (100, 200, 400)
 
 
+def refined_sizes(cfg: dict, sizes=REFINED) -> list[int]:
+    """``sizes`` rounded up to what the plant's discretization admits (fem elements of
+    degree p: multiples of p x the number of variables; 100 -> 104 for the beam at p = 2)."""
+    from ..spec import config as config_mod
+
+    plant = cfg["plant"]
+    step = config_mod.n_variables(plant) * config_mod.resolve_discretization(
+        plant.get("discretization")).get("degree", 1)
+    return [int(-(-int(n) // step) * step) for n in sizes]
+
+
 # ------------------------------------------------------------------ inputs
-def check_band(band: float, w_design: float, key: str, force: bool = False):
-    """Refuse a band whose certified spectra would take too long (limits.check).
-    Measured: design 1's default band (181 open-loop and 221 closed-loop roots) takes
-    4.4 s, and the work grows with the number of roots, that is with the band."""
+#: Seconds per PDE root of the certified spectra (design 1: 181 open-loop and 221
+#: closed-loop roots in 4.4 s).
+SECONDS_PER_ROOT = 0.012
+
+
+def weyl_count(pde, band: float) -> float:
+    """Modes of the PDE below ``band`` by Weyl's law: w l / (pi c) per (strain, momentum)
+    pair, c = sqrt(L_q L_p) at the domain's midpoint (181 for the beam at 2.8e6 rad/s)."""
+    a, b = pde.domain
+    zm = np.array([0.5 * (a + b)])
+    return float(sum(band * (b - a) / (np.pi * np.sqrt(pde.L_at(q, zm)[0] * pde.L_at(p, zm)[0]))
+                     for q, p in pde.pairs))
+
+
+def check_band(band: float, w_design: float, key: str, force: bool = False, pde=None):
+    """Refuse a band whose certified spectra would take too long (limits.check). The
+    work grows with the number of roots: with the plant's ``pde`` it is estimated from
+    Weyl's count of its modes in the band (open and closed loop), else from the band
+    relative to the default (measured: design 1's default band, 181 open-loop and 221
+    closed-loop roots, takes 4.4 s)."""
     from .. import limits
 
-    limits.check(limits.Estimate(f"the exact spectra up to {band:.3g} rad/s", 200e6,
-                                 5.0 * band / (BAND_FACTOR * w_design)), key, force)
+    secs = (5.0 * band / (BAND_FACTOR * w_design) if pde is None
+            else 1.0 + SECONDS_PER_ROOT * 2.0 * weyl_count(pde, band))
+    limits.check(limits.Estimate(f"the exact spectra up to {band:.3g} rad/s", 200e6, secs),
+                 key, force)
 
 
 def parse_omega(text: str) -> np.ndarray:
@@ -313,7 +342,7 @@ def exact(target, config=None, overrides=(), omega=None, band: float | None = No
         band = BAND_FACTOR * w_design
     if not (np.isfinite(band) and band > 0):
         raise ConfigError("--band", "a positive frequency [rad/s]", repr(band))
-    check_band(band, w_design, "--band", force)
+    check_band(band, w_design, "--band", force, P.pde)
     if omega is None:  # a decade below the lowest mode up to the band
         omega = np.geomspace(0.1 * float(w_model.min()), band, 2000)
     omega = np.asarray(omega, float)
@@ -353,7 +382,7 @@ def exact(target, config=None, overrides=(), omega=None, band: float | None = No
         if ctrl is not None:
             t0 = time.perf_counter()
             seeds = []
-            for n in refined:
+            for n in refined_sizes(cfg, refined):
                 Ph = config_mod.build_plant(cfg, n)
                 ev = np.linalg.eigvals(closed_loop(Ph, ctrl)[0])
                 w_end = float(eigenfrequencies(Ph).max())

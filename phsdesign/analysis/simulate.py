@@ -610,7 +610,11 @@ def plant_for(cfg: dict, scen: Scenario, source=None, own: bool = True) -> PHSys
     source design's own model object when ``own`` and the sizes agree, so that the
     loop on it also reports the observer error norm)."""
     nv = config_mod.n_variables(cfg["plant"])
-    n = check_state_size(scen.plant_n_c, nv, cfg["plant"]["model"], "simulate.plant_n_c")
+    n = check_state_size(scen.plant_n_c, nv, cfg["plant"]["model"],
+                         "simulate.plant_n_c (--nc)")
+    config_mod.check_discretization_size(
+        n, nv, config_mod.resolve_discretization(cfg["plant"].get("discretization")),
+        "simulate.plant_n_c (--nc)")
     model = getattr(source, "design_model", None)
     if own and model is not None and model.n == n:
         return model
@@ -783,7 +787,10 @@ def same_plant(cfg: dict, other: dict | None, where: str) -> None:
     ``plant`` sections of the configs apart from the design size (ConfigError)."""
     if other is None:
         return
-    strip = lambda c: {k: v for k, v in c["plant"].items() if k != "n_c"}  # noqa: E731
+    # the design size and the family of the design model are the designer's choices,
+    # not the plant's
+    strip = lambda c: {k: v for k, v in c["plant"].items()  # noqa: E731
+                       if k not in ("n_c", "discretization")}
     if strip(cfg) != strip(other):
         raise ConfigError(where, "a controller of the same plant (model, domain, "
                           "parameters, ports)", "a different plant")

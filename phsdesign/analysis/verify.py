@@ -549,7 +549,7 @@ def verify(source, n_c: int, baseline=None, method: str = "auto", band: tuple | 
         wb = BAND_FACTOR * w_design if exact is True else float(exact)
         if not (np.isfinite(wb) and wb > 0):
             raise ConfigError("--exact", "a positive band [rad/s]", repr(exact))
-        check_band(wb, w_design, "--exact-band", force)
+        check_band(wb, w_design, "--exact-band", force, Ph.pde)
         seeds = loop.spectrum.eig if not loop.discrete else ()
         ex = pde_loop_summary(*pde_loop(exact_plant(cfg), ctrl, wb, w_design, seeds))
         t["exact"] = time.perf_counter() - t0

@@ -220,6 +220,19 @@ class SweepResult:
         return c
 
 
+def _dense_point(base_cfg: dict, point: dict) -> bool:
+    """The point's plant is of a dense family (spectral, consistent mass); a point whose
+    overrides do not resolve is judged by the base config (it fails on its own)."""
+    keys = [k for k in point if k.startswith("plant.discretization")]
+    if not keys:
+        return config_mod.dense_discretization(base_cfg["plant"])
+    try:
+        cfg = config_mod.apply_overrides(base_cfg, [(k.split("."), point[k]) for k in keys])
+    except ConfigError:  # the point reports its own error when it runs
+        return config_mod.dense_discretization(base_cfg["plant"])
+    return config_mod.dense_discretization(cfg["plant"])
+
+
 def estimate(spec: SweepSpec, jobs: int | None = None):
     """:class:`~phsdesign.limits.Estimate` of the sweep: a design (and a dense or sparse
     verification) per point, ``jobs`` at a time. Refuses more than MAX_POINTS points."""
@@ -231,7 +244,8 @@ def estimate(spec: SweepSpec, jobs: int | None = None):
     for vals in spec.grid.values():
         n_points *= max(len(vals), 1)
     limits.check_count(n_points, limits.MAX_POINTS, "--grid", "grid points")
-    base = config_mod.load_config(spec.config)["plant"]["n_c"]
+    base_cfg = config_mod.load_config(spec.config)
+    base = base_cfg["plant"]["n_c"]
     worst = None
     for p in spec.points():
         n = p.get("plant.n_c", base)
@@ -239,7 +253,9 @@ def estimate(spec: SweepSpec, jobs: int | None = None):
         e = limits.design(n)
         if spec.verify_nc:
             N = spec.verify_nc + n
-            e = e + limits.closed_loop(N, dense=N <= DENSE_MAX)
+            dense_plant = _dense_point(base_cfg, p)
+            e = e + limits.closed_loop(N, dense=dense_plant or N <= DENSE_MAX)
+            e = e + limits.plant_assembly(spec.verify_nc, dense_plant)
         worst = e if worst is None or e.seconds > worst.seconds else worst
     return limits.repeat(worst, n_points, check_jobs(jobs))
 

@@ -141,11 +141,13 @@ def verify_cmd(
     plant_cfg = cfg if (config is not None or (set_ and not disc_only)) else None
     plant_ovs = set_ if plant_cfg is None else ()
     sizes = list(nc) if nc else None
+    size_key = "--nc"
     if sizes is None and sweep_ is None:
         v = cfg["verify"]["n_c"]
         sizes = list(v) if isinstance(v, list) else [v]
+        size_key = "verify.n_c"
     for n in sizes or []:
-        V.check_size(cfg, n, key="--nc")
+        V.check_size(cfg, n, key=size_key)
     swept = V.parse_sweep(sweep_) if sweep_ is not None else []
     for n in swept:
         V.check_size(cfg, n, key="--sweep")

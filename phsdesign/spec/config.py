@@ -476,7 +476,9 @@ def _resolve_plant(raw):
     if nc is None:
         raise ConfigError("plant.n_c", f"a positive multiple of {nv}", "nothing")
     check_state_size(nc, nv, model, "plant.n_c")
-    check_discretization_size(nc, nv, d["discretization"], "plant.n_c")
+    # the fem degree against plant.n_c is checked when the design model is built
+    # (build_plant): `verify --discretization` on a design of another family never
+    # builds a model of plant.n_c states
     return d
 
 
@@ -717,8 +719,9 @@ def _resolve_verify(raw, plant, nc):
         raise ConfigError("verify.n_c", f"a size or a list of 1 to {MAX_SIZES} sizes",
                           f"a list of {len(vals)}")
     for v in vals:
+        # (the fem degree is checked where a size is built, analysis.verify.check_size:
+        # a design verified on another family keeps its own sizes)
         check_state_size(v, nv, plant["model"], "verify.n_c")
-        check_discretization_size(v, nv, plant["discretization"], "verify.n_c")
     bl = d["baseline"]
     if not isinstance(bl, dict):
         raise ConfigError("verify.baseline", "a mapping {Q:, R:}", repr(bl))
@@ -776,7 +779,6 @@ def _resolve_simulate(raw, plant):
     pn = d["plant_n_c"]
     nv = n_variables(plant)
     check_state_size(pn, nv, plant["model"], "simulate.plant_n_c")
-    check_discretization_size(pn, nv, plant["discretization"], "simulate.plant_n_c")
     df = d["deformation"]
     if not isinstance(df, dict):
         raise ConfigError("simulate.deformation", "a mapping {t_end:, step_time:}", repr(df))
@@ -822,10 +824,11 @@ def build_plant(cfg: dict, n_c: int | None = None, sparse: bool = False):
 
     plant = cfg["plant"]
     nv = n_variables(plant)
+    key = "plant.n_c" if n_c is None else "n_c"
     n_c = plant["n_c"] if n_c is None else n_c
-    n_c = check_state_size(n_c, nv, plant["model"], "n_c", integral_float=True)
+    n_c = check_state_size(n_c, nv, plant["model"], key, integral_float=True)
     disc = resolve_discretization(plant.get("discretization"))
-    check_discretization_size(n_c, nv, disc, "n_c")
+    check_discretization_size(n_c, nv, disc, key)
     if disc["method"] == "staggered":
         P = discretize(build_pde(plant), n_c // nv, sparse=sparse)
     else:

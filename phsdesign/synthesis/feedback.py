@@ -21,40 +21,60 @@ def spectral_abscissa(M: np.ndarray) -> float:
     return float(np.linalg.eigvals(M).real.max())
 
 
-def _lqr_riccati(A, B, Q, R, N):
-    """(X, backend): the stabilizing solution of the LQR's Riccati equation."""
+def _lqr_gain(A, B, Q, R, N):
+    """K of python-control's ``lqr``: its SLICOT route when slycot is installed, else its
+    scipy route, formula for formula (so that K is the same to the last bit either way)."""
     n, m = B.shape
     try:
         import slycot
-    except ImportError:  # python-control's own fallback
+    except ImportError:
         import scipy.linalg as sla
 
-        return sla.solve_continuous_are(A, B, Q, R, s=N), "scipy"
+        if N is None:
+            X = sla.solve_continuous_are(A, B, Q, R)
+            return np.linalg.solve(R, B.T @ X)
+        E = np.eye(n)
+        X = sla.solve_continuous_are(A, B, Q, R, s=N, e=E)
+        return np.linalg.solve(R, B.T @ X @ E + N.T)
+    import warnings
+
+    import scipy.linalg as sla
+
     if N is None:
         G = slycot.sb02mt(n, m, B, R)[-1]                 # G = B R^-1 B^T
         X = slycot.sb02md(n, A, G, Q, "C", sort="S")[0]
-    else:
-        X = slycot.sg02ad("C", "B", "N", "U", "N", "N", "S", "R", n, m, 0, A, np.eye(n),
-                          B, Q, R, N)[1]
-    return X, "slycot"
+        return sla.solve(R, B.T) @ X
+    E = np.eye(n)
+    with warnings.catch_warnings():
+        # as python-control: an inaccurate solution (iwarn = 1) is a failure
+        warnings.simplefilter("error", category=slycot.exceptions.SlycotResultWarning)
+        X = slycot.sg02ad("C", "B", "N", "U", "N", "N", "S", "R", n, m, 0, A, E, B, Q, R,
+                          N)[1]
+    return sla.solve(R, B.T @ X @ E + N.T)
 
 
 def lqr_gain(A, B, Q, R, N=None) -> np.ndarray:
     """LQR gain K = R^-1 (B^T X + N^T), X the stabilizing Riccati solution (the
-    computation of python-control's ``lqr``, module docstring)."""
-    import scipy.linalg as sla
-
+    computation of python-control's ``lqr``, module docstring). Q and R are used
+    symmetrized (a symmetric input is unchanged, bit for bit)."""
     A = np.array(A, ndmin=2, dtype=float)
     B = np.array(B, ndmin=2, dtype=float)
     Q = np.array(Q, ndmin=2, dtype=float)
     R = np.array(R, ndmin=2, dtype=float)
+    n = A.shape[0]
+    m = B.shape[1] if B.ndim == 2 else 0
     N = None if N is None else np.array(N, ndmin=2, dtype=float)
+    for name, M, shape in (("A", A, (n, n)), ("B", B, (n, m)), ("Q", Q, (n, n)),
+                           ("R", R, (m, m)), ("N", N, (n, m))):
+        if M is not None and M.shape != shape:
+            raise ValueError(f"lqr: expected {name} of shape {shape}, found {M.shape}")
+    Q, R = 0.5 * (Q + Q.T), 0.5 * (R + R.T)
     try:
-        X, _ = _lqr_riccati(A, B, Q, R, N)
-        K = sla.solve(R, B.T) @ X if N is None else sla.solve(R, B.T @ X + N.T)
-    except (ArithmeticError, np.linalg.LinAlgError, ValueError) as exc:
-        # slycot's SlycotArithmeticError (an ArithmeticError) or scipy's failure: the
-        # weights give a Riccati equation the solver cannot order or solve
+        K = _lqr_gain(A, B, Q, R, N)
+    except (ArithmeticError, np.linalg.LinAlgError, ValueError, UserWarning) as exc:
+        # slycot's SlycotArithmeticError (an ArithmeticError), its result warning, or
+        # scipy's failure: the weights give a Riccati equation the solver cannot order
+        # or solve
         msg = " ".join(str(exc).split()) or type(exc).__name__
         raise SolverError(f"LQR found no stabilizing solution for the weights "
                           f"design.lqr: {msg}") from None
