@@ -262,9 +262,12 @@ def _kill_trials(tmp_path, refs, start, sig, trials, seed):
         nxt = _other(cur)
         before = _snapshot(out)
         run = start(_design(out, ARGS[nxt]), tmp_path)
-        if sig == signal.SIGINT:
+        if sig == signal.SIGINT or i % 2:
             # from the moment the command holds the folder (the interpreter's start-up,
-            # before phsdesign's handler, is not the command's)
+            # before phsdesign's handler, is not the command's); for SIGKILL every
+            # other trial, so that the design's own window gets signals however short
+            # it is against the start-up (it shrank when the LQR stopped importing
+            # python-control)
             base = _until(lambda: _leftovers(out), run, 60, "staging folder")
             delay = u * 1.15 * (refs[nxt].total_s - refs[nxt].stage_s)
         else:

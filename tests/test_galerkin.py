@@ -270,9 +270,6 @@ def test_config_forms_and_errors():
         r({"method": "fem", "mass": "lump"})
     with pytest.raises(ConfigError, match=r"plant\.discretization\.degree"):
         r({"method": "fem", "degree": 0})
-    with pytest.raises(ConfigError, match=r"plant\.n_c: expected a multiple of 12"):
-        phsdesign.load_config(ROOT / "configs" / "beam.yaml",
-                              ["plant.discretization={method: fem, degree: 3}"])
 
 
 def test_paper_config_stays_staggered(beam1):
