@@ -113,11 +113,7 @@ class GalerkinBasis:
         return gauss(self.degree)[0] if kind == "strain" else lobatto(self.degree + 1)[0]
 
     def _dofs(self, kind: str) -> np.ndarray:
-        """(E, nloc) global index of each local function; -1 where clamped (psi(a) = 0)."""
-        E, p = self.n_elements, self.degree
-        if kind == "strain":
-            return np.arange(E * p).reshape(E, p)
-        return (np.arange(E)[:, None] * p + np.arange(p + 1)[None, :]) - 1
+        return dof_map(kind, self.n_elements, self.degree)
 
     def node_positions(self, kind: str) -> np.ndarray:
         """Physical positions of the N nodal functions of a variable of ``kind``."""
@@ -204,6 +200,15 @@ class GalerkinBasis:
         return T * b if T.ndim == 1 else T.T @ b
 
 
+def dof_map(kind: str, E: int, p: int) -> np.ndarray:
+    """(E, nloc) global index of each local function of E elements of degree p: strains
+    element by element, momenta continuous across elements (shared end nodes); -1 where
+    clamped (psi(a) = 0)."""
+    if kind == "strain":
+        return np.arange(E * p).reshape(E, p)
+    return (np.arange(E)[:, None] * p + np.arange(p + 1)[None, :]) - 1
+
+
 def mesh_for(N: int, method: str, degree: int | None, domain) -> tuple[np.ndarray, int]:
     """Element boundaries and degree for N functions per variable."""
     a, b = domain
@@ -256,8 +261,7 @@ def discretize(pde: PortHamiltonianPDE, N: int, method: str = "fem", degree: int
     rules = _rules(p, mass, varying)
     nodes = {"strain": gauss(p)[0], "momentum": lobatto(p + 1)[0]}
     x0, he = edges[:-1], np.diff(edges)
-    dummy = GalerkinBasis(method, edges, p, mass, tuple(kinds), (), rules)
-    dofs = {k: dummy._dofs(k) for k in ("strain", "momentum")}
+    dofs = {k: dof_map(k, E, p) for k in ("strain", "momentum")}
 
     def form(kr, kc, coef=None, deriv=False):
         """Global N x N matrix of int phi_r coef phi_c (phi_c' with ``deriv``), CSR."""
