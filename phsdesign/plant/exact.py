@@ -70,6 +70,9 @@ MAX_SEGMENTS = 20_000
 RICHARDSON = 16.0
 #: Largest growth exp(kappa h) allowed on one segment (cond(Phi_k) <= GROWTH^2).
 GROWTH = np.e**2
+#: Matrix entries per batched expm of the Magnus steps (frequencies x segments x n x n):
+#: about 16 MB of complex numbers.
+MAGNUS_BLOCK_ENTRIES = 1_000_000
 #: Points at which :meth:`ExactPlant.phase_rate` evaluates eigenvalues on long inputs.
 _RATE_POINTS = 64
 #: Sample points on [a, b] at which coefficients are tested for being constant.
@@ -173,8 +176,12 @@ class ExactPlant:
 
     def M(self, s, zeta) -> np.ndarray:
         """M(s, zeta), shape (len(s), len(zeta), n, n)."""
+        return self._M_from(s, *self._coefficients(zeta))
+
+    def _M_from(self, s, lin, tau, c) -> np.ndarray:
+        """M(s, zeta) from the coefficients of :meth:`_coefficients` at the zeta (so that
+        the Magnus steps evaluate the coefficient functions once per propagation)."""
         s = np.atleast_1d(np.asarray(s, complex))
-        lin, tau, c = self._coefficients(zeta)
         if np.any(tau):
             den = 1.0 + s[:, None, None] * tau[None, :, :]
             if np.any(np.abs(den) < 1e-12):
@@ -216,26 +223,41 @@ class ExactPlant:
         K0 = int(segments) if segments else self.base_segments(s)
         h = self.length / K0
         g = np.sqrt(3.0) / 6.0
-        for j in range(K0):
-            # fourth-order Magnus step with the two Gauss points of the segment
-            A = self.M(s, [self.a + (j + 0.5 - g) * h, self.a + (j + 0.5 + g) * h])
-            A1, A2 = A[:, 0], A[:, 1]
+        # the coefficients at every Gauss point at once, then the fourth-order Magnus
+        # steps (two Gauss points per segment) and their exponentials in blocks of
+        # segments, one batched expm per block: vectorized over frequencies and segments
+        j = np.arange(K0)
+        zg = np.column_stack([self.a + (j + 0.5 - g) * h, self.a + (j + 0.5 + g) * h]).ravel()
+        lin, tau, c = self._coefficients(zg)
+        block = max(1, int(MAGNUS_BLOCK_ENTRIES // max(k * self.n * self.n, 1)))
+        for j0 in range(0, K0, block):
+            j1 = min(K0, j0 + block)
+            sl = slice(2 * j0, 2 * j1)
+            A = self._M_from(s, lin[sl], tau[sl], c[sl])        # (k, 2B, n, n)
+            A1, A2 = A[:, 0::2], A[:, 1::2]
             Om = 0.5 * h * (A1 + A2) + (np.sqrt(3.0) / 12.0) * h * h * (A2 @ A1 - A1 @ A2)
-            X, logdet = self._qr_step(expm(Om) @ X, logdet)
+            Phi = expm(Om)
+            for b in range(j1 - j0):
+                X, logdet = self._qr_step(Phi[:, b] @ X, logdet)
         return Propagation(X, logdet)
 
     def base_segments(self, s) -> int:
         """Varying coefficients: the segments of the Magnus method at the points ``s``:
         at least ``self.segments``, enough for the growth rule, and |mu| h <= 1."""
+        return int(self.segments_each(s).max())
+
+    def segments_each(self, s) -> np.ndarray:
+        """:meth:`base_segments` of each point of ``s`` on its own."""
+        s = np.atleast_1d(np.asarray(s, complex))
         zs = np.linspace(self.a, self.b, 17)
-        Ms = self.M(np.atleast_1d(np.asarray(s, complex)), zs).reshape(-1, self.n, self.n)
-        mu = np.linalg.eigvals(Ms)
-        kappa = np.abs(mu.real).max()
+        mu = np.linalg.eigvals(self.M(s, zs)).reshape(s.size, -1)
+        kappa = np.abs(mu.real).max(axis=1)
         # growth below GROWTH per segment, and |mu| h <= 1 (the Magnus step resolves
         # the waves)
-        K = max(self.segments, int(np.ceil(kappa * self.length / np.log(GROWTH))),
-                int(np.ceil(np.abs(mu).max() * self.length)))
-        return min(K, MAX_SEGMENTS)
+        K = np.maximum(np.maximum(self.segments,
+                                  np.ceil(kappa * self.length / np.log(GROWTH))),
+                       np.ceil(np.abs(mu).max(axis=1) * self.length))
+        return np.minimum(K, MAX_SEGMENTS).astype(int)
 
     @staticmethod
     def _qr_step(Y, logdet):
@@ -277,7 +299,24 @@ class ExactPlant:
         s = np.atleast_1d(np.asarray(s, complex))
         if self.constant:
             return self._transfer_at(s), np.zeros(s.size)
-        K = self.base_segments(s)
+        # each frequency with the segments it needs (rounded up to a power of 2 times
+        # the least): low frequencies do not pay for the highest one's steps
+        K_each = self.segments_each(s)
+        level = np.ceil(np.log2(np.maximum(K_each, 1) / self.segments)).clip(0)
+        groups = np.unique(level)
+        if groups.size > 1:
+            G = np.zeros((s.size, self.m, self.m), complex)
+            est = np.zeros(s.size)
+            for lv in groups:
+                idx = np.flatnonzero(level == lv)
+                G[idx], est[idx] = self._transfer_richardson(
+                    s[idx], int(min(self.segments * 2**int(lv), MAX_SEGMENTS)), rtol,
+                    max_segments)
+            return G, est
+        return self._transfer_richardson(s, int(K_each.max()), rtol, max_segments)
+
+    def _transfer_richardson(self, s, K: int, rtol: float, max_segments: int):
+        """:meth:`transfer` at the points ``s``, starting from K segments."""
         G1 = self._transfer_at(s, K)
         R_prev = None
         while True:
