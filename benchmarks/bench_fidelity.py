@@ -44,11 +44,10 @@ def _design(*sets):
 
 def _sizes(method):
     """SIZES, rounded up to what the method admits (fem p = 2: a multiple of 8)."""
-    from phsdesign.spec.config import resolve_discretization
+    from phsdesign.spec.config import resolve_discretization, size_step
     from phsdesign.spec.yamlio import safe_load
 
-    d = resolve_discretization(safe_load(method))
-    step = 4 * d.get("degree", 1)
+    step = size_step(4, resolve_discretization(safe_load(method)))
     return [((n + step - 1) // step) * step for n in SIZES]
 
 

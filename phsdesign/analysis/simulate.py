@@ -63,7 +63,6 @@ from ..errors import ConfigError
 from ..plant import reconstruct as rc
 from ..plant.discretize import PHSystem
 from ..spec import config as config_mod
-from ..spec.config import check_state_size
 from ..threads import blas_threads
 from .loop import check_pair, closed_loop, discrete_loop, zoh
 
@@ -609,12 +608,8 @@ def plant_for(cfg: dict, scen: Scenario, source=None, own: bool = True) -> PHSys
     """The plant P_o of a scenario: ``cfg``'s plant at ``scen.plant_n_c`` states (the
     source design's own model object when ``own`` and the sizes agree, so that the
     loop on it also reports the observer error norm)."""
-    nv = config_mod.n_variables(cfg["plant"])
-    n = check_state_size(scen.plant_n_c, nv, cfg["plant"]["model"],
-                         "simulate.plant_n_c (--nc)")
-    config_mod.check_discretization_size(
-        n, nv, config_mod.resolve_discretization(cfg["plant"].get("discretization")),
-        "simulate.plant_n_c (--nc)")
+    n = config_mod.check_plant_size(cfg["plant"], scen.plant_n_c,
+                                    "simulate.plant_n_c (--nc)")
     model = getattr(source, "design_model", None)
     if own and model is not None and model.n == n:
         return model

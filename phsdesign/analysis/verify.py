@@ -100,11 +100,7 @@ VERDICTS = (VERDICT_STABLE, VERDICT_CERT_ONLY, VERDICT_UNSTABLE, VERDICT_EIG_ONL
 def check_size(cfg, n_c, key="n_c (--nc)") -> int:
     """A plant size must be a positive multiple of the number of state variables (and,
     for fem elements of degree p, of p times that number)."""
-    plant = cfg["plant"]
-    nv = config_mod.n_variables(plant)
-    n = config_mod.check_state_size(n_c, nv, plant["model"], key)
-    return config_mod.check_discretization_size(
-        n, nv, config_mod.resolve_discretization(plant.get("discretization")), key)
+    return config_mod.check_plant_size(cfg["plant"], n_c, key)
 
 
 # ------------------------------------------------------------------ one pair
@@ -427,12 +423,9 @@ def low_band_frequency(model: PHSystem, w_design: float) -> float:
     n_c = 80, valid to 1 % up to 2e5 rad/s)."""
     if model.basis is None:
         return w_design
-    from ..plant.fidelity import design_validity
+    from ..plant.fidelity import design_validity_or_reason
 
-    try:
-        w = design_validity(model)["valid_up_to"]["0.01"]
-    except (ConfigError, np.linalg.LinAlgError):
-        return w_design
+    w = (design_validity_or_reason(model)["valid_up_to"] or {}).get("0.01")
     return w_design if w is None else min(float(w), w_design)
 
 

@@ -77,6 +77,7 @@ def design(
     """
     from .. import files as io
     from .. import limits
+    from ..plant.fidelity import validity_text
     from ..synthesis.pipeline import design as run_design
 
     t0 = time.perf_counter()
@@ -92,7 +93,6 @@ def design(
     say(f"{cfg['name']}: n_c = {s['n_c']}, inputs = {s['n_inputs']}, "
         f"R_c = {d.alpha:.4g} I ({s['R_c_mode']})")
     disc, val = s["discretization"], s["model_validity"]
-    from ..plant.fidelity import validity_text
     say(f"design model ({disc['method']}" + (f" p = {disc['degree']}" if "degree" in disc
                                              else "") + f", {disc['coordinates']}): G "
         + (validity_text(val) if val.get("valid_up_to") is not None

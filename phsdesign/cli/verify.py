@@ -136,10 +136,6 @@ def verify_cmd(
     if config is not None or set_:
         say(f"plant: {config if config is not None else 'the design config'}"
             + (f" with {', '.join(set_)}" if set_ else ""))
-    # an override of the discretization alone keeps the design's own model (its band)
-    disc_only = all(ov.startswith("plant.discretization") for ov in set_)
-    plant_cfg = cfg if (config is not None or (set_ and not disc_only)) else None
-    plant_ovs = set_ if plant_cfg is None else ()
     sizes = list(nc) if nc else None
     size_key = "--nc"
     if sizes is None and sweep_ is None:
@@ -161,8 +157,10 @@ def verify_cmd(
     pas = bpas = None
     bl = V.baseline_controller(src, cfg, baseline)[0] if baseline is not None else None
     for n in sizes or []:
-        r = V.verify(src, n, baseline=bl, method=method, band=bnd, config=plant_cfg,
-                     overrides=plant_ovs,
+        # the config and overrides as given: verify.design_model decides whether the
+        # design's own model still stands (an override of the discretization alone)
+        r = V.verify(src, n, baseline=bl, method=method, band=bnd, config=config,
+                     overrides=set_,
                      with_passivity=pas if pas is not None else True,
                      baseline_passivity=bpas,
                      exact=(exact_band if exact_band is not None else True) if exact
@@ -175,8 +173,8 @@ def verify_cmd(
         say(f"  wrote {stem}.{{{','.join(sorted(k for k in files_ if k != 'config'))}}}")
         status = max(status, r.exit_status)
     if swept:
-        rs = V.sweep(src, swept, baseline=bl, method=method, band=bnd, config=plant_cfg,
-                     overrides=plant_ovs)
+        rs = V.sweep(src, swept, baseline=bl, method=method, band=bnd, config=config,
+                     overrides=set_)
         files_ = V.write_sweep(rs, outdir, plot=not no_plot)
         bad = [r.n_c for r in rs if not r.stable]
         what, vals = (("spectral radius", [r.loop.spectral_radius for r in rs])

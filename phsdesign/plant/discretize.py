@@ -265,10 +265,11 @@ def discretize(pde: PortHamiltonianPDE, N: int, sparse: bool = False) -> PHSyste
                     output_names=tuple(pde.output_names.get(p, p) for p in pde.ports))
 
 
-def eigenfrequencies(P: PHSystem, k: int | None = None) -> np.ndarray:
+def eigenfrequencies(P: PHSystem, k: int | None = None, eigenvalues=None) -> np.ndarray:
     """Positive imaginary parts of lambda(A), ascending (rad/s): the open-loop
-    eigenfrequencies of a lossless plant. ``k`` limits the count."""
-    ev = np.linalg.eigvals(P.A)
+    eigenfrequencies of a lossless plant. ``k`` limits the count; ``eigenvalues`` of A,
+    when known already, are used instead of computing them."""
+    ev = np.linalg.eigvals(P.A) if eigenvalues is None else np.asarray(eigenvalues)
     w = np.sort(ev.imag[ev.imag > 1e-9 * max(np.abs(ev).max(), 1.0)])
     return w if k is None else w[:k]
 

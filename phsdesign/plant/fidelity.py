@@ -120,6 +120,20 @@ def design_validity(model, frequencies=None) -> dict:
     return model_validity(model, lo, hi, POINTS if P.constant else POINTS_VARYING, exact=P)
 
 
+def design_validity_or_reason(model, frequencies=None) -> dict:
+    """:func:`design_validity`, or ``{"valid_up_to": None, "reason": ...}`` for a model
+    the PDE's transfer matrix does not cover (no PDE, or a plant the exact model
+    refuses)."""
+    from ..errors import ConfigError
+
+    if getattr(model, "pde", None) is None:
+        return {"valid_up_to": None, "reason": "the model has no PDE"}
+    try:
+        return design_validity(model, frequencies)
+    except (ConfigError, np.linalg.LinAlgError) as exc:
+        return {"valid_up_to": None, "reason": str(exc)}
+
+
 def validity_text(v: dict) -> str:
     """One line: 'within 1 % up to 2.0e+05 rad/s, within 1e-6 up to 1.1e+05 rad/s'."""
     parts = []

@@ -15,7 +15,6 @@ what was expected and what was found.
 from __future__ import annotations
 
 import copy
-import difflib
 import hashlib
 import json
 from pathlib import Path
@@ -25,6 +24,14 @@ import yaml
 
 from ..errors import ConfigError, shorten
 from ..limits import MAX_SIZES
+from .checks import _check_keys, _number, _suggest, _type_name
+from .discretization import (  # re-exported: the family's spec (plant.discretization)
+    DISCRETIZATIONS as DISCRETIZATIONS,
+)
+from .discretization import check_discretization_size as check_discretization_size
+from .discretization import dense_discretization as dense_discretization
+from .discretization import resolve_discretization as resolve_discretization
+from .discretization import size_step as size_step
 from .expr import ExpressionError, compile_expression
 from .yamlio import MAX_CONFIG_DEPTH, MAX_OVERRIDE_CHARS, YAMLLimitError, read_yaml, safe_load
 from .yamlio import dump_yaml as dump_yaml  # re-exported: the config's writer
@@ -85,11 +92,6 @@ DEFAULTS = {
 
 PLANT_KEYS = ("model", "domain", "parameters", "boundary", "n_c", "damping",
               "discretization", "variables", "kinds", "P1", "P0", "G0", "L")
-#: plant.discretization: the family of structure-preserving discretizations.
-DISCRETIZATIONS = ("staggered", "spectral", "fem")
-MASSES = ("lumped", "consistent")
-#: Default degree of ``fem`` elements, and the largest accepted.
-FEM_DEFAULT_DEGREE, FEM_MAX_DEGREE = 2, 24
 #: Structural damping (plant.damping) per model: Kelvin-Voigt retardation times of the
 #: strain variables [s], and viscous coefficients per unit length on the velocities.
 DAMPING_KEYS = {
@@ -106,42 +108,6 @@ MIN_PARAMETER, MAX_PARAMETER = 1e-30, 1e30
 
 
 # --------------------------------------------------------------------------- helpers
-def _suggest(key, valid):
-    close = difflib.get_close_matches(str(key), list(valid), n=1, cutoff=0.5)
-    return f"did you mean {close[0]!r}?" if close else f"valid keys: {', '.join(valid)}"
-
-
-def _check_keys(d, valid, where):
-    for k in d:
-        if k not in valid:
-            path = f"{where}.{k}" if where else str(k)
-            raise ConfigError(path, f"one of the keys {list(valid)}", f"unknown key {k!r}",
-                              hint=_suggest(k, valid))
-
-
-def _type_name(v):
-    return type(v).__name__ if v is not None else "null"
-
-
-def _number(v, key, positive=False, integer=False, allow_none=False):
-    if v is None and allow_none:
-        return None
-    if isinstance(v, bool) or not isinstance(v, (int, float)):
-        raise ConfigError(key, "an integer" if integer else "a number",
-                          f"{_type_name(v)} {v!r}")
-    if integer and int(v) != v:
-        raise ConfigError(key, "an integer", repr(v))
-    try:
-        finite = np.isfinite(float(v))
-    except OverflowError:  # an int beyond the float range
-        finite = False
-    if not finite:
-        raise ConfigError(key, "a finite number", shorten(repr(v), 40))
-    if positive and v <= 0:
-        raise ConfigError(key, "a positive number", repr(v))
-    return int(v) if integer else float(v)
-
-
 def _merge(base, over):
     out = copy.deepcopy(base)
     for k, v in over.items():
@@ -378,6 +344,16 @@ def check_state_size(value, nv: int, model: str, key: str, integral_float=False)
     return int(value)
 
 
+def check_plant_size(plant: dict, n_c, key: str, integral_float=False) -> int:
+    """A size of a resolved ``plant``: a positive multiple of its number of variables
+    and, for fem elements of degree p, of p times that (:func:`size_step`).
+    ConfigError naming ``key``."""
+    nv = n_variables(plant)
+    n = check_state_size(n_c, nv, plant["model"], key, integral_float=integral_float)
+    return check_discretization_size(n, nv, resolve_discretization(
+        plant.get("discretization")), key)
+
+
 def _resolve_plant(raw):
     if not isinstance(raw, dict):
         raise ConfigError("plant", "a mapping", _type_name(raw))
@@ -480,70 +456,6 @@ def _resolve_plant(raw):
     # (build_plant): `verify --discretization` on a design of another family never
     # builds a model of plant.n_c states
     return d
-
-
-def resolve_discretization(value, key: str = "plant.discretization") -> dict:
-    """``plant.discretization``: a method name or ``{method:, degree:, mass:}`` ->
-    the resolved mapping (``staggered``: the paper's grid; ``spectral``: one Legendre
-    element, consistent mass by default; ``fem``: elements of ``degree`` p, lumped mass
-    by default; :mod:`phsdesign.plant.galerkin`)."""
-    if value is None:
-        value = "staggered"
-    mkey = key
-    if isinstance(value, str):
-        value = {"method": value}
-    else:
-        mkey = f"{key}.method"
-    if not isinstance(value, dict):
-        raise ConfigError(key, f"one of {list(DISCRETIZATIONS)} or a mapping {{method:, "
-                          "degree:, mass:}", f"{_type_name(value)} {value!r}")
-    _check_keys(value, ["method", "degree", "mass"], key)
-    method = value.get("method")
-    if not isinstance(method, str) or method not in DISCRETIZATIONS:
-        raise ConfigError(mkey, f"one of {list(DISCRETIZATIONS)}", repr(method),
-                          hint=_suggest(method, DISCRETIZATIONS)
-                          if isinstance(method, str) else None)
-    if method == "staggered":
-        for k in ("degree", "mass"):
-            if k in value:
-                raise ConfigError(f"{key}.{k}", "no such key for the staggered grid (it has "
-                                  "one scheme: the paper's Section 4.1)", repr(value[k]))
-        return {"method": "staggered"}
-    out = {"method": method}
-    if method == "fem":
-        deg = value.get("degree", FEM_DEFAULT_DEGREE)
-        deg = _number(deg, f"{key}.degree", positive=True, integer=True)
-        if not 1 <= deg <= FEM_MAX_DEGREE:
-            raise ConfigError(f"{key}.degree", f"an element degree from 1 to "
-                              f"{FEM_MAX_DEGREE} (higher: use method spectral)", repr(deg))
-        out["degree"] = int(deg)
-    elif "degree" in value:
-        raise ConfigError(f"{key}.degree", "no degree for the spectral method (its degree "
-                          "is n_c / (number of variables))", repr(value["degree"]))
-    mass = value.get("mass", "consistent" if method == "spectral" else "lumped")
-    if mass not in MASSES:
-        raise ConfigError(f"{key}.mass", f"one of {list(MASSES)}", repr(mass),
-                          hint=_suggest(mass, MASSES) if isinstance(mass, str) else None)
-    out["mass"] = mass
-    return out
-
-
-def dense_discretization(plant: dict) -> bool:
-    """The plant's discretization gives dense matrices (spectral: one element couples
-    every function; fem with a consistent mass: M^-1 is dense)."""
-    d = resolve_discretization(plant.get("discretization"))
-    return d["method"] == "spectral" or d.get("mass") == "consistent"
-
-
-def check_discretization_size(n_c: int, nv: int, disc: dict, key: str) -> int:
-    """``fem`` elements of degree p have p functions per variable: n_c must be a
-    multiple of nv p. ConfigError naming ``key``."""
-    if disc["method"] == "fem" and (n_c // nv) % disc["degree"]:
-        p = disc["degree"]
-        raise ConfigError(key, f"a multiple of {nv * p} ({nv} variables x degree {p}: fem "
-                          f"elements of degree {p} have {p} functions per variable)",
-                          f"{n_c}", hint=f"use {nv * p * max(1, round(n_c / (nv * p)))}")
-    return n_c
 
 
 def _resolve_damping(raw, model, zs):
@@ -825,10 +737,9 @@ def build_plant(cfg: dict, n_c: int | None = None, sparse: bool = False):
     plant = cfg["plant"]
     nv = n_variables(plant)
     key = "plant.n_c" if n_c is None else "n_c"
-    n_c = plant["n_c"] if n_c is None else n_c
-    n_c = check_state_size(n_c, nv, plant["model"], key, integral_float=True)
+    n_c = check_plant_size(plant, plant["n_c"] if n_c is None else n_c, key,
+                           integral_float=True)
     disc = resolve_discretization(plant.get("discretization"))
-    check_discretization_size(n_c, nv, disc, key)
     if disc["method"] == "staggered":
         P = discretize(build_pde(plant), n_c // nv, sparse=sparse)
     else:

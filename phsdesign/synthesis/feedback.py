@@ -16,9 +16,10 @@ import numpy as np
 from ..errors import AssumptionError, ConfigError, SolverError
 
 
-def spectral_abscissa(M: np.ndarray) -> float:
-    """max Re lambda(M)."""
-    return float(np.linalg.eigvals(M).real.max())
+def spectral_abscissa(M: np.ndarray, eigenvalues=None) -> float:
+    """max Re lambda(M) (from ``eigenvalues`` when they are known already)."""
+    ev = np.linalg.eigvals(M) if eigenvalues is None else eigenvalues
+    return float(np.asarray(ev).real.max())
 
 
 def _lqr_gain(A, B, Q, R, N):
@@ -93,10 +94,11 @@ HURWITZ_NOISE_FACTOR = 100.0
 
 
 def check_hurwitz(M: np.ndarray, what: str, assumption: str,
-                  noise_factor: float = HURWITZ_NOISE_FACTOR) -> float:
-    """Spectral abscissa of ``M``; raise AssumptionError unless it is clearly negative
-    (below -noise_factor * eps * ||M||_F, the round-off level of the eigenvalues)."""
-    a = spectral_abscissa(M)
+                  noise_factor: float = HURWITZ_NOISE_FACTOR, eigenvalues=None) -> float:
+    """Spectral abscissa of ``M`` (its ``eigenvalues`` when known); raise AssumptionError
+    unless it is clearly negative (below -noise_factor * eps * ||M||_F, the round-off
+    level of the eigenvalues)."""
+    a = spectral_abscissa(M, eigenvalues)
     floor = noise_factor * np.finfo(float).eps * float(np.linalg.norm(M))
     if not a < -floor:
         raise AssumptionError(f"Assumption {assumption} fails: {what} is not Hurwitz "

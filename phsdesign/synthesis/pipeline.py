@@ -16,7 +16,8 @@ import scipy.linalg as sla
 from .. import numerics
 from ..controller import Controller, PHForm
 from ..errors import AssumptionError, SolverError
-from ..plant.discretize import PHSystem
+from ..plant.discretize import PHSystem, eigenfrequencies
+from ..plant.fidelity import design_validity_or_reason
 from ..spec import config as config_mod
 from ..threads import blas_threads
 from .feedback import check_hurwitz, load_gain, lqr_gain, spectral_abscissa
@@ -249,29 +250,15 @@ def _weights(cfg, P):
     return Q, R, N
 
 
-def _validity(P: PHSystem) -> dict:
-    """The design model's validity band against the PDE (:mod:`phsdesign.plant.fidelity`);
-    a plant the exact model does not cover gets the reason instead."""
-    from ..errors import ConfigError
-    from ..plant.fidelity import design_validity
-
-    if getattr(P, "pde", None) is None:
-        return {"valid_up_to": None, "reason": "the model has no PDE"}
-    try:
-        return design_validity(P)
-    except (ConfigError, np.linalg.LinAlgError) as exc:
-        return {"valid_up_to": None, "reason": str(exc)}
-
-
 #: The closed-loop poles whose band the design model must cover (as ``exact`` compares).
 ACTING_POLES = 8
 
 
-def _acting_band(validity: dict, A_K, A_L) -> dict:
+def _acting_band(validity: dict, ev_K, ev_L) -> dict:
     """Adds where the controller acts: the frequency of the ACTING_POLES-th lowest pole
-    of the design loop (by the separation principle the eigenvalues of A - BK and
-    A - LC), and whether the model's 1 % band covers it."""
-    ev = np.concatenate([np.linalg.eigvals(A_K), np.linalg.eigvals(A_L)])
+    of the design loop (by the separation principle the eigenvalues ``ev_K`` of A - BK
+    and ``ev_L`` of A - LC), and whether the model's 1 % band covers it."""
+    ev = np.concatenate([ev_K, ev_L])
     up = np.sort(np.abs(ev[ev.imag > 0].imag))
     if not up.size:
         return validity
@@ -319,8 +306,9 @@ def _design(cfg, n_c, plant) -> Design:
     t0 = time.perf_counter()
     K = state_feedback(cfg, P)
     A_K = A - B @ K
-    abs_A = spectral_abscissa(A)
-    abs_AK = check_hurwitz(A_K, "A - B K", "A_BK")
+    ev_A, ev_K = np.linalg.eigvals(A), np.linalg.eigvals(A_K)
+    abs_A = spectral_abscissa(A, ev_A)
+    abs_AK = check_hurwitz(A_K, "A - B K", "A_BK", eigenvalues=ev_K)
     C_K = -(K.T @ C + C.T @ K)
     t["feedback"] = time.perf_counter() - t0
 
@@ -382,7 +370,7 @@ def _design(cfg, n_c, plant) -> Design:
     t["riccati"] = time.perf_counter() - t0
 
     t0 = time.perf_counter()
-    validity = _validity(P)
+    validity = design_validity_or_reason(P, eigenfrequencies(P, eigenvalues=ev_A))
     t["model_validity"] = time.perf_counter() - t0
 
     t0 = time.perf_counter()
@@ -390,7 +378,8 @@ def _design(cfg, n_c, plant) -> Design:
     match = matching_errors(ctrl, A, B, C, K, Rc)
     kyp = kyp_certificate(ctrl)
     A_L = A - ctrl.L @ C
-    abs_AL = check_hurwitz(A_L, "A - L C", "Prop:Main (A - LC Hurwitz)")
+    ev_L = np.linalg.eigvals(A_L)
+    abs_AL = check_hurwitz(A_L, "A - L C", "Prop:Main (A - LC Hurwitz)", eigenvalues=ev_L)
     if not match["Rc"] <= RC_RECOVERY_RTOL:
         raise SolverError(
             f"the R_c recovered from Q_c by eq. (Rc) differs from the chosen {alpha:g} I by "
@@ -400,7 +389,7 @@ def _design(cfg, n_c, plant) -> Design:
         raise AssumptionError(f"recovered R_c is not positive definite (min eig "
                               f"{match['Rc_min_eig']:.3e})")
     t["controller"] = time.perf_counter() - t0
-    validity = _acting_band(validity, A_K, A_L)
+    validity = _acting_band(validity, ev_K, ev_L)
 
     diagnostics = {
         **rc_info,
