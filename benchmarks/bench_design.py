@@ -7,8 +7,14 @@
 - ``design compute n_c=80``: discretize + LQR + Assump:Rc + Riccati (+ cross-check) +
   controller, in process; target 0.2 s. Baseline: the bare solver calls
   (control.lqr + scipy solve_continuous_are on the dual equation), no checks.
-- ``design compute n_c=320``: with an admissible alpha (found once by R_c: auto and
-  then fixed); target 5 s.
+- ``design compute n_c=320 R_c=0.04``: issue 22's case; target 5 s, and at most the
+  time of ``scipy minimum n_c=320`` (the method's bare arithmetic on the same matrices:
+  scipy's CARE for the LQR and one ordered Schur form of H_M, no check): the ratio
+  column must be >= 1.
+- ``design n_c=320 R_c auto``: the same with the search for alpha (one ordered Schur
+  form of H_M per trial alpha; no target).
+- ``design beam.yaml --no-plot (process)``: the process without the figure (whose
+  matplotlib import and render cost about as much as the bare imports).
 """
 
 import os
@@ -33,17 +39,34 @@ _cfg = {}
 
 
 def _setup320():
-    """An admissible alpha at n_c = 320, found once by R_c: auto (not timed)."""
+    """The configs at n_c = 320 and the plant of the scipy minimum (not timed)."""
     if "320" not in _cfg:
-        auto = design(phsdesign.load_config(CFG, ["plant.n_c=320", "design.R_c=auto",
-                                                  "design.riccati.cross_check=false"]))
-        _cfg["320"] = phsdesign.load_config(CFG, ["plant.n_c=320",
-                                                  f"design.R_c={auto.alpha}"])
+        _cfg["320"] = phsdesign.load_config(CFG, ["plant.n_c=320", "design.R_c=0.04"])
+        _cfg["320 auto"] = phsdesign.load_config(CFG, ["plant.n_c=320", "design.R_c=auto"])
+        _cfg["plant 320"] = phsdesign.build_plant(_cfg["320"])
 
 
-def _process():
-    subprocess.run([str(EXE), "design", str(CFG), "--out", os.path.join(_tmp, "d")],
-                   check=True, capture_output=True, cwd=_tmp)
+def _scipy_minimum():
+    """The method's numerical minimum at n_c = 320, R_c = 0.04 I (issue 22): scipy's CARE
+    for the LQR gain, one ordered Schur form of H_M and Q_c = U21 U11^-1; no check."""
+    import scipy.linalg as sla
+
+    P = _cfg["plant 320"]
+    n, m = P.n, P.m
+    X = sla.solve_continuous_are(P.A, P.B, 0.8 * np.eye(n), 10 * np.eye(m))
+    K = np.linalg.solve(10 * np.eye(m), P.B.T @ X)
+    AK = P.A - P.B @ K
+    CK = -(K.T @ P.C + P.C.T @ K)
+    H = np.block([[AK, 2 * 0.04 * np.eye(n)], [-CK, -AK.T]])
+    _, U, _ = sla.schur(H, output="real", sort="rhp")
+    return np.linalg.solve(U[:n, :n].T, U[n:, :n].T).T
+
+
+def _process(*extra):
+    def run():
+        subprocess.run([str(EXE), "design", str(CFG), "--out", os.path.join(_tmp, "d"),
+                        *extra], check=True, capture_output=True, cwd=_tmp)
+    return run
 
 
 def _imports():
@@ -66,11 +89,18 @@ def _bare():
 BENCHMARKS = [
     dict(name="bare imports numpy scipy.linalg matplotlib yaml typer (process)",
          func=_imports, repeat=5, target_s=None),
-    dict(name="design beam.yaml (process)", func=_process, repeat=5, target_s=2.0,
+    dict(name="design beam.yaml (process)", func=_process(), repeat=5, target_s=2.0,
+         baseline="bare imports numpy scipy.linalg matplotlib yaml typer (process)"),
+    dict(name="design beam.yaml --no-plot (process)", func=_process("--no-plot"), repeat=5,
+         target_s=None,
          baseline="bare imports numpy scipy.linalg matplotlib yaml typer (process)"),
     dict(name="bare solver calls n_c=80", func=_bare, repeat=7, target_s=None),
     dict(name="design compute n_c=80", func=lambda: design(cfg80), repeat=7, target_s=0.2,
          baseline="bare solver calls n_c=80"),
-    dict(name="design compute n_c=320", func=lambda: design(_cfg["320"]), setup=_setup320,
-         repeat=3, target_s=5.0),
+    dict(name="scipy minimum n_c=320", func=_scipy_minimum, setup=_setup320, repeat=3,
+         target_s=None),
+    dict(name="design compute n_c=320 R_c=0.04", func=lambda: design(_cfg["320"]),
+         setup=_setup320, repeat=3, target_s=5.0, baseline="scipy minimum n_c=320"),
+    dict(name="design n_c=320 R_c auto", func=lambda: design(_cfg["320 auto"]),
+         setup=_setup320, repeat=2, warmup=False, target_s=None),
 ]

@@ -87,6 +87,29 @@ def imaginary_axis_test(H: np.ndarray, noise_factor: float = NOISE_FACTOR,
     return AxisTest(eigenvalues=ev, ratio=ratio, norm=nH, noise_factor=noise_factor)
 
 
+def axis_test_from_schur(T: np.ndarray, eigenvalues: np.ndarray, norm: float,
+                         noise_factor: float = NOISE_FACTOR,
+                         candidate_rtol: float = CANDIDATE_RTOL) -> AxisTest:
+    """The rule of :func:`imaginary_axis_test` from a real Schur form ``T`` of H (whose
+    eigenvalues are ``eigenvalues``, from the same decomposition) and ||H||_F = ``norm``.
+
+    The condition numbers are those of T (invariant under the orthogonal similarity to
+    H), and T's eigenvectors are cheap: on the complex Schur form (``rsf2csf``) LAPACK's
+    balancing isolates every eigenvalue, so ``eig`` does no Hessenberg reduction and no
+    QR sweep, only the triangular back substitutions (0.46 s against 1.7 s for ``eig``
+    of H at 640 x 640). As in :func:`imaginary_axis_test`, they are computed only when
+    some eigenvalue has |Re lambda| < candidate_rtol ||H||_F.
+    """
+    ev = np.asarray(eigenvalues, complex)
+    ratio = np.full(ev.shape, np.inf)
+    if ev.size and np.any(np.abs(ev.real) < candidate_rtol * norm):
+        Tc, _ = sla.rsf2csf(T, np.eye(T.shape[0]))
+        ev, vl, vr = sla.eig(Tc, left=True, right=True)
+        kappa = condition_numbers(vl, vr)
+        ratio = np.abs(ev.real) / (EPS * max(norm, 1e-300) * kappa)
+    return AxisTest(eigenvalues=ev, ratio=ratio, norm=float(norm), noise_factor=noise_factor)
+
+
 class FrequencyResponse:
     """G(s) = C (sI - A)^-1 B + D at many points.
 

@@ -481,3 +481,100 @@ def test_auto_alpha_at_160(beam160):
     assert d.alpha < b.a_star
     assert np.linalg.eigvalsh(d.ph.Qc)[0] > 0
     assert np.allclose(d.ph.Rc, d.alpha * np.eye(160), rtol=0, atol=1e-6 * d.alpha)
+
+
+# ------------------------------------------- one decomposition (issue 22, the Riccati path)
+@pytest.mark.parametrize("config", PAPER)
+def test_one_decomposition_is_scipys_schur_bit_for_bit(config):
+    """The ordered Schur form that now serves Assump:Rc and the schur route is the one of
+    scipy.linalg.schur(H, 'real', sort='rhp') exactly, and the Lyapunov solve of the
+    Newton steps is scipy's solve_continuous_lyapunov exactly: the paper's Q_c cannot
+    move by a bit."""
+    p = paper_problem(config)
+    Rc = p.alpha * np.eye(p.n)
+    H = hamiltonian(p.A_K, Rc, p.C_K)
+    T, U, sdim = sla.schur(H, output="real", sort="rhp")
+    hs = riccati.hamiltonian_schur(p.A_K, Rc, p.C_K)
+    assert np.array_equal(hs.T, T) and np.array_equal(hs.U, U) and hs.sdim == sdim
+    # dgees' eigenvalues are those of T's diagonal blocks
+    assert np.allclose(np.sort_complex(hs.eigenvalues), np.sort_complex(sla.eigvals(T)),
+                       rtol=1e-12, atol=0)
+    M = p.A_K + 2.0 * Rc @ hs.solution()
+    Q = np.random.default_rng(0).standard_normal((p.n, p.n))
+    X, ev = riccati.lyapunov(M.T, Q + Q.T)
+    assert np.array_equal(X, sla.solve_continuous_lyapunov(M.T, Q + Q.T))
+    assert np.allclose(np.sort_complex(ev), np.sort_complex(np.linalg.eigvals(M)),
+                       rtol=1e-9)
+
+
+@pytest.mark.parametrize("alpha", [1.0, 10.0, 40.0])
+def test_axis_test_from_schur_agrees_with_eig(alpha):
+    """The imaginary-axis rule from the Schur form (condition numbers of T) and from
+    scipy.linalg.eig of H_M with both eigenvector sets: the same verdict and the same
+    noise ratio (a similarity-invariant quantity computed two ways)."""
+    from phsdesign import numerics
+    from phsdesign.synthesis.pipeline import NOISE_FACTOR
+
+    p = paper_problem("beam.yaml")
+    Rc = alpha * np.eye(p.n)
+    H = hamiltonian(p.A_K, Rc, p.C_K)
+    ref = numerics.imaginary_axis_test(H, NOISE_FACTOR, vectors=True)
+    hs = riccati.hamiltonian_schur(p.A_K, Rc, p.C_K)
+    t = numerics.axis_test_from_schur(hs.T, hs.eigenvalues, hs.norm, NOISE_FACTOR,
+                                      candidate_rtol=np.inf)
+    assert (t.min_ratio > NOISE_FACTOR) == (ref.min_ratio > NOISE_FACTOR)
+    # eigenvalues within round-off of the axis have no meaningful sign or ratio: compare
+    # the others, matched by value (the admissible alphas have only those)
+    off = ref.ratio > NOISE_FACTOR
+    j = np.abs(t.eigenvalues[:, None] - ref.eigenvalues[None, :]).argmin(axis=1)
+    mine = t.ratio > NOISE_FACTOR
+    assert mine.sum() == off.sum()
+    assert np.sum(mine & (t.eigenvalues.real > 0)) == np.sum(off & (ref.eigenvalues.real > 0))
+    assert np.allclose(t.ratio[mine], ref.ratio[j[mine]], rtol=1e-5)
+    if ref.min_ratio > NOISE_FACTOR:
+        assert t.n_rhp == ref.n_rhp == p.n
+        assert t.min_ratio == pytest.approx(ref.min_ratio, rel=1e-6)
+
+
+def test_newton_check_measures_the_distance_to_the_solution():
+    """The Newton check against a known error: from the exact anti-stable solution
+    perturbed by a known symmetric E, the correction it reports is ||E|| / ||Q*|| to
+    first order; and it tells the anti-stabilizing solution (margin > 0) from another
+    solution of the same equation (the stabilizing one of -X, margin < 0)."""
+    p = paper_problem("beam.yaml")
+    Rc = p.alpha * np.eye(p.n)
+    Q = anti_stable_solution(p.A_K, Rc, p.C_K)
+    exact = riccati.newton_check(Q, p.A_K, Rc, p.C_K)
+    assert exact["relative_difference"] < 1e-10 and exact["anti_stable_margin"] > 0
+    E = np.random.default_rng(1).standard_normal((p.n, p.n))
+    E = 1e-6 * np.linalg.norm(Q) * (E + E.T) / np.linalg.norm(E + E.T)
+    got = riccati.newton_check(Q + E, p.A_K, Rc, p.C_K)["relative_difference"]
+    assert got == pytest.approx(np.linalg.norm(E) / np.linalg.norm(Q), rel=1e-3)
+    # the stabilizing invariant subspace gives another solution of (AREFinal)
+    H = hamiltonian(p.A_K, Rc, p.C_K)
+    _, U, sdim = sla.schur(H, output="real", sort="lhp")
+    assert sdim == p.n
+    X = U[p.n:, :p.n] @ np.linalg.inv(U[:p.n, :p.n])
+    X = 0.5 * (X + X.T)
+    assert residual(X, p.A_K, Rc, p.C_K) < 1e-10
+    assert riccati.newton_check(X, p.A_K, Rc, p.C_K)["anti_stable_margin"] < 0
+
+
+def test_newton_cross_check_above_the_cheap_size():
+    """Above CROSS_CHECK_MAX_N the automatic check is the Newton one (no second Riccati
+    solve); a second method stays available on request, and agrees."""
+    from phsdesign.synthesis.pipeline import CROSS_CHECK_MAX_N
+
+    n_c = CROSS_CHECK_MAX_N + 40
+    over = [f"plant.n_c={n_c}", "design.R_c=0.1"]
+    d = design(phsdesign.load_config(CONFIGS / "beam.yaml", over))
+    cc = d.diagnostics["riccati"]["cross_check"]
+    assert cc["method"] == "newton" and cc["relative_difference"] < 1e-8
+    assert cc["anti_stable_margin"] > 0
+    d2 = design(phsdesign.load_config(CONFIGS / "beam.yaml",
+                                      [*over, "design.riccati.cross_check=scipy"]))
+    assert d2.diagnostics["riccati"]["cross_check"]["method"] == "scipy"
+    assert d2.diagnostics["riccati"]["cross_check"]["relative_difference"] < 1e-8
+    assert np.array_equal(d.ph.Qc, d2.ph.Qc)
+    small = design(phsdesign.load_config(CONFIGS / "beam.yaml"))
+    assert small.diagnostics["riccati"]["cross_check"]["method"] == "scipy"

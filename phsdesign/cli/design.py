@@ -110,8 +110,11 @@ def design(
     cc = r["cross_check"]
     say(f"Riccati ({r['method']}): relative residual {r['relative_residual']:.2e}, "
         f"min eig Qc {r['min_eig_Qc']:.4g}, cond {r['cond_Qc']:.3g}"
-        + (f"; cross-check {cc['method']} differs by {cc['relative_difference']:.1e}"
-                  if cc else ""))
+        + ((f"; Newton check: a Newton step moves Q_c by {cc['relative_difference']:.1e}, "
+            f"A_K + 2 R_c Q_c anti-Hurwitz (margin {cc['anti_stable_margin']:.1e})"
+            if cc["method"] == "newton" else
+            f"; cross-check {cc['method']} differs by {cc['relative_difference']:.1e}")
+           if cc else ""))
     say(f"SPR (KYP, P = Qc): epsilon = {s['kyp_certificate']['epsilon']:.4g}, "
         f"R_c recovered from Q_c within {s['matching_errors']['Rc']:.1e} of "
         f"{d.alpha:g} I, matching (A_c) round-off {s['matching_errors']['Ac']:.1e}")

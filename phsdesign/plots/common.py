@@ -20,12 +20,12 @@ import numpy as np
 from matplotlib.figure import Figure
 
 STYLES = {
-    "A": dict(marker="o", facecolors="none", edgecolors="0.35", s=28, label=r"$\lambda(A)$"),
-    "A_BK": dict(marker="x", color="tab:blue", s=26, label=r"$\lambda(A-BK)$"),
-    "A_LC": dict(marker="+", color="tab:red", s=40, label=r"$\lambda(A-LC)$"),
+    "A": dict(marker="o", facecolors="none", edgecolors="0.35", s=28, label="λ(A)"),
+    "A_BK": dict(marker="x", color="tab:blue", s=26, label="λ(A \u2212 BK)"),
+    "A_LC": dict(marker="+", color="tab:red", s=40, label="λ(A \u2212 LC)"),
     "A_h": dict(marker="o", facecolors="none", edgecolors="0.35", s=28,
-                label=r"$\lambda(A_h)$"),
-    "A_cl": dict(marker="x", color="tab:green", s=26, label=r"$\lambda(A_{cl})$"),
+                label="λ(Aₕ)"),
+    "A_cl": dict(marker="x", color="tab:green", s=26, label="λ(A_cl)"),
 }
 
 
@@ -52,8 +52,12 @@ def eigenvalue_axes(ax, sets: dict, title: str | None = None, labels: dict | Non
     ax.set_yscale("symlog", linthresh=_linthresh(allv.imag, 1.0))
     ax.axvline(0.0, color="k", lw=0.8, zorder=1)
     ax.grid(True, which="major", alpha=0.3)
-    ax.set_xlabel(r"Re $\lambda$ [1/s]  (symlog)")
-    ax.set_ylabel(r"Im $\lambda$ [rad/s]  (symlog)")
+    # plain-text labels throughout: the first mathtext label of a process costs about
+    # 0.9 s (building its parser), more than the rest of a design's figure
+    _plain_labels(ax.xaxis)
+    _plain_labels(ax.yaxis)
+    ax.set_xlabel("Re λ [1/s]  (symlog)")
+    ax.set_ylabel("Im λ [rad/s]  (symlog)")
     if title:
         ax.set_title(title, fontsize=10)
     ax.legend(loc="best", fontsize=8, framealpha=0.9)
@@ -88,7 +92,7 @@ def _plain_labels(axis):
         if v == 0:
             return "0"
         m, e = f"{v:.0e}".split("e")
-        return f"{m}e{int(e)}"
+        return m if int(e) == 0 else f"{m}e{int(e)}"
 
     axis.set_major_formatter(FuncFormatter(fmt))
 

@@ -581,9 +581,9 @@ def _resolve_design(raw, nc, base_dir, check_files=True):
         raise ConfigError("design.riccati.method", f"one of {list(METHODS)}",
                           repr(ric["method"]), hint=_suggest(ric["method"], METHODS))
     cc = ric["cross_check"]
-    if cc is not None and cc is not False and cc not in METHODS:
-        raise ConfigError("design.riccati.cross_check", f"null (automatic), false or one of "
-                          f"{list(METHODS)}", repr(cc))
+    if cc is not None and cc is not False and cc not in (*METHODS, "newton"):
+        raise ConfigError("design.riccati.cross_check", f"null (automatic), false, "
+                          f"'newton' or one of {list(METHODS)}", repr(cc))
     if cc is not None and cc is not False and cc == ric["method"]:
         raise ConfigError("design.riccati.cross_check", "a method other than "
                           f"design.riccati.method ({ric['method']!r}), null or false",

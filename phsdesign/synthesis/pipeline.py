@@ -22,7 +22,14 @@ from ..spec import config as config_mod
 from ..threads import blas_threads
 from .feedback import check_hurwitz, load_gain, lqr_gain, spectral_abscissa
 from .observer import kyp_certificate, matching_errors, spr_ph_form
-from .riccati import RiccatiResult, hamiltonian, solve_spr_are
+from .riccati import (
+    HamiltonianSchur,
+    RiccatiResult,
+    are_residual,
+    hamiltonian_schur,
+    newton_check,
+    solve_spr_are,
+)
 
 #: Assump:Rc: an eigenvalue of H_M counts as imaginary when |Re lambda| is below this
 #: many times its own round-off uncertainty (the rule of :mod:`phsdesign.numerics`).
@@ -31,8 +38,11 @@ NOISE_FACTOR = numerics.NOISE_FACTOR
 #: chosen alpha I. It is about cond(Q_c) x the Riccati residual: 1e-9 after Newton
 #: refinement on the paper's designs (cond 5e5), 5e-7 without it.
 RC_RECOVERY_RTOL = 1e-5
-#: Cross-check by a second Riccati method up to this size (issue: n_c <= 400).
-CROSS_CHECK_MAX_N = 400
+#: The automatic cross-check: a second Riccati method up to this size, where it is
+#: cheap (at n_c = 160 the scipy route costs about a third of the design); above it the
+#: Newton check (:func:`phsdesign.synthesis.riccati.newton_check`: one Lyapunov solve,
+#: not a second Riccati solve; issue 22).
+CROSS_CHECK_MAX_N = 160
 CROSS_CHECK_RTOL = 1e-8
 
 
@@ -48,22 +58,44 @@ class RcCheck:
     n_rhp: int
 
 
-def check_rc(A_K, C_K, alpha: float) -> RcCheck:
-    """Assump:Rc for R_c = alpha I: H_M (eq. HamiltonianMatrix) has no imaginary eigenvalue.
+def rc_test(hs: HamiltonianSchur, alpha: float) -> RcCheck:
+    """Assump:Rc for R_c = alpha I from the ordered Schur form ``hs`` of H_M: no
+    imaginary eigenvalue.
 
     An eigenvalue is taken as imaginary when |Re lambda| <= NOISE_FACTOR * eps *
-    ||H_M||_F * kappa(lambda) (:func:`phsdesign.numerics.imaginary_axis_test`); besides,
-    exactly n eigenvalues must lie in the open right half-plane (the spectrum of a
-    Hamiltonian matrix is symmetric about iR).
+    ||H_M||_F * kappa(lambda) (:func:`phsdesign.numerics.axis_test_from_schur`, the rule
+    of :func:`phsdesign.numerics.imaginary_axis_test` on the same decomposition that
+    gives Q_c); besides, exactly n eigenvalues must lie in the open right half-plane
+    (the spectrum of a Hamiltonian matrix is symmetric about iR).
     """
-    n = A_K.shape[0]
-    H = hamiltonian(A_K, alpha * np.eye(n), C_K)
-    t = numerics.imaginary_axis_test(H, NOISE_FACTOR)
+    t = hs.axis_test(NOISE_FACTOR)
     d = float(np.abs(t.eigenvalues.real).min())
     ratio = t.min_ratio
-    ok = ratio > NOISE_FACTOR and t.n_rhp == n
+    ok = ratio > NOISE_FACTOR and t.n_rhp == hs.n
     return RcCheck(alpha=float(alpha), admissible=bool(ok), distance=d,
                    relative_distance=d / t.norm, noise_ratio=ratio, n_rhp=t.n_rhp)
+
+
+def check_rc(A_K, C_K, alpha: float) -> RcCheck:
+    """Assump:Rc for R_c = alpha I (:func:`rc_test` on a fresh decomposition)."""
+    n = A_K.shape[0]
+    return rc_test(hamiltonian_schur(A_K, alpha * np.eye(n), C_K), alpha)
+
+
+def _spr_admissible(A_K, C_K, alpha: float, hs: HamiltonianSchur) -> bool:
+    """The Schur route's own checks on ``hs``: n anti-stable eigenvalues, Q_c > 0 and a
+    small residual."""
+    try:
+        Qc = hs.solution()
+    except (AssumptionError, np.linalg.LinAlgError):
+        return False
+    if not np.all(np.isfinite(Qc)):
+        return False
+    try:
+        sla.cho_factor(Qc)
+    except np.linalg.LinAlgError:
+        return False
+    return bool(are_residual(Qc, A_K, alpha * np.eye(A_K.shape[0]), C_K) < 1e-6)
 
 
 def admissible(A_K, C_K, alpha: float, fast: bool = False) -> bool:
@@ -77,25 +109,22 @@ def admissible(A_K, C_K, alpha: float, fast: bool = False) -> bool:
     whose solutions all lie above its anti-stabilizing one), so then no solution Q_c > 0
     exists. The eigenvalue test alone is therefore not enough to bracket alpha.
 
-    ``fast=True`` skips the eigenvalue test (whose condition numbers need the
-    eigenvectors of H_M, the costly part) and keeps the Schur route's own checks: n
-    eigenvalues in the right half-plane, Q_c > 0 and a small residual. It is implied by
-    the full test, so a ``fast`` rejection is a rejection.
+    One ordered Schur form of H_M serves both tests. ``fast=True`` skips the
+    imaginary-axis rule (its condition numbers) and keeps the Schur route's own checks:
+    n eigenvalues in the right half-plane, Q_c > 0 and a small residual. It is implied
+    by the full test, so a ``fast`` rejection is a rejection.
     """
-    if not fast and not check_rc(A_K, C_K, alpha).admissible:
-        return False
-    from .riccati import _schur, are_residual
+    return _admissible_at(A_K, C_K, alpha, fast)[0]
 
-    Rc = alpha * np.eye(A_K.shape[0])
+
+def _admissible_at(A_K, C_K, alpha, fast):
     try:
-        Qc, _ = _schur(A_K, Rc, C_K)
-    except (AssumptionError, np.linalg.LinAlgError):
-        return False
-    try:
-        sla.cho_factor(Qc)
-    except np.linalg.LinAlgError:
-        return False
-    return bool(are_residual(Qc, A_K, Rc, C_K) < 1e-6)
+        hs = hamiltonian_schur(A_K, alpha * np.eye(A_K.shape[0]), C_K)
+    except (np.linalg.LinAlgError, SolverError):
+        return False, None
+    if not _spr_admissible(A_K, C_K, alpha, hs):
+        return False, hs
+    return (True if fast else rc_test(hs, alpha).admissible), hs
 
 
 def admissible_alpha_bound(A_K, C_K, start: float = 1.0, rel: float = 5e-3,
@@ -112,14 +141,23 @@ def admissible_alpha_bound(A_K, C_K, start: float = 1.0, rel: float = 5e-3,
     the bracket's ends are certified. Returns (lo, hi) with lo admissible and hi not;
     hi = inf when no inadmissible alpha was found.
 
-    For ``spr`` the bisection runs on the fast test of :func:`admissible` and the final
-    ``lo`` is confirmed by the full one (3x faster at n_c = 320); should that fail, the
-    bisection is redone with the full test.
+    For ``spr`` each trial is one ordered Schur form of H_M with the Schur route's own
+    checks (the fast test of :func:`admissible`); the final ``lo`` is confirmed by the
+    imaginary-axis rule on the decomposition that trial already computed (no new one).
+    Should that fail, the bisection is redone with the full test.
     """
     if criterion == "spr":
-        lo, hi = _bisect(lambda a: admissible(A_K, C_K, a, fast=True), start, rel,
-                         max_expand)
-        if lo == 0.0 or admissible(A_K, C_K, lo):
+        kept = {}
+
+        def ok(a):
+            good, hs = _admissible_at(A_K, C_K, a, fast=True)
+            if good:
+                kept.clear()
+                kept[a] = hs
+            return good
+
+        lo, hi = _bisect(ok, start, rel, max_expand)
+        if lo == 0.0 or (lo in kept and rc_test(kept[lo], lo).admissible):
             return lo, hi
         return _bisect(lambda a: admissible(A_K, C_K, a), start, rel, max_expand)
     if criterion == "rc":
@@ -181,6 +219,8 @@ class Design:
     riccati: RiccatiResult
     diagnostics: dict = field(default_factory=dict)
     timings: dict = field(default_factory=dict)
+    #: the eigenvalues the design computed: {"A", "A_BK", "A_LC"} (for the figure)
+    eigenvalues: dict = field(default_factory=dict, repr=False, compare=False)
 
     @property
     def L(self) -> np.ndarray:
@@ -322,29 +362,34 @@ def _design(cfg, n_c, plant) -> Design:
         rc_info = {"R_c_mode": "auto", "admissible_alpha_below": hi,
                    "admissible_alpha_certified": lo,
                    "R_c_auto_safety": dcfg["R_c_auto"]["safety"]}
-        chk = check_rc(A_K, C_K, alpha)
-        if not chk.admissible:  # the admissible set is not an interval
-            raise AssumptionError(
-                f"Assumption Rc fails: R_c auto chose alpha = {alpha:.4g} inside the "
-                f"bracket (0, {lo:.4g}] but H_M has eigenvalues on the imaginary axis there")
     else:
         alpha = float(dcfg["R_c"])
         rc_info = {"R_c_mode": "fixed"}
-        chk = check_rc(A_K, C_K, alpha)
-        if not chk.admissible:
+    Rc = alpha * np.eye(P.n)
+    # one ordered Schur form of H_M at the chosen alpha: Assump:Rc and the schur route
+    try:
+        hs = hamiltonian_schur(A_K, Rc, C_K)
+    except np.linalg.LinAlgError as exc:
+        raise SolverError(f"the Schur form of H_M failed for R_c = {alpha:g} I: {exc}"
+                          ) from exc
+    chk = rc_test(hs, alpha)
+    if not chk.admissible:
+        if dcfg["R_c"] == "auto":  # the admissible set is not an interval
             raise AssumptionError(
-                f"Assumption Rc fails: H_M has eigenvalues on the imaginary axis for "
-                f"R_c = {alpha:g} I at n_c = {P.n} (min |Re lambda| = {chk.distance:.2e}, "
-                f"{chk.noise_ratio:.2g} times its round-off level); "
-                + _bounds_text(A_K, C_K, alpha))
+                f"Assumption Rc fails: R_c auto chose alpha = {alpha:.4g} inside the "
+                f"bracket (0, {lo:.4g}] but H_M has eigenvalues on the imaginary axis there")
+        raise AssumptionError(
+            f"Assumption Rc fails: H_M has eigenvalues on the imaginary axis for "
+            f"R_c = {alpha:g} I at n_c = {P.n} (min |Re lambda| = {chk.distance:.2e}, "
+            f"{chk.noise_ratio:.2g} times its round-off level); "
+            + _bounds_text(A_K, C_K, alpha))
     t["assumption_rc"] = time.perf_counter() - t0
 
     t0 = time.perf_counter()
-    Rc = alpha * np.eye(P.n)
     ric_cfg = dcfg["riccati"]
     try:
         ric = solve_spr_are(A_K, Rc, C_K, ric_cfg["method"], rtol=ric_cfg["rtol"],
-                            refine=ric_cfg["refine"])
+                            refine=ric_cfg["refine"], decomposition=hs)
     except SolverError as exc:
         if "not positive definite" not in str(exc):
             raise
@@ -353,12 +398,26 @@ def _design(cfg, n_c, plant) -> Design:
             f"imaginary eigenvalues, but its anti-stable solution of (AREFinal), the "
             f"maximal one, is indefinite, so no solution Q_c > 0 exists; "
             + _bounds_text(A_K, C_K, alpha)) from exc
+    del hs
     cross = ric_cfg["cross_check"]
     if cross is None:
-        cross = ("scipy" if ric.method != "scipy" else "schur") if P.n <= CROSS_CHECK_MAX_N \
-            else False
+        cross = (("scipy" if ric.method != "scipy" else "schur")
+                 if P.n <= CROSS_CHECK_MAX_N else "newton")
     cross_info = None
-    if cross:
+    if cross == "newton":
+        cross_info = newton_check(ric.Qc, A_K, Rc, C_K)
+        cross_info["residual"] = ric.residual
+        if not cross_info["anti_stable_margin"] > 0:
+            raise SolverError(
+                f"Q_c is not the anti-stabilizing solution of (AREFinal): A_K + 2 R_c Q_c "
+                f"has an eigenvalue with Re <= 0 (relative margin "
+                f"{cross_info['anti_stable_margin']:.2e})")
+        if not cross_info["relative_difference"] < CROSS_CHECK_RTOL:
+            raise SolverError(
+                f"Riccati check: a Newton step from Q_c ({ric.method!r}) moves it by "
+                f"{cross_info['relative_difference']:.2e} (relative), above "
+                f"{CROSS_CHECK_RTOL:.0e}: Q_c is not accurate enough")
+    elif cross:
         other = solve_spr_are(A_K, Rc, C_K, cross, rtol=ric_cfg["rtol"])
         diff = float(np.linalg.norm(other.Qc - ric.Qc) / np.linalg.norm(ric.Qc))
         cross_info = {"method": cross, "relative_difference": diff,
@@ -413,4 +472,5 @@ def _design(cfg, n_c, plant) -> Design:
         "structure_errors": P.structure_errors(),
     }
     return Design(config=cfg, plant=P, K=K, alpha=alpha, ph=ctrl, riccati=ric,
-                  diagnostics=diagnostics, timings=t)
+                  diagnostics=diagnostics, timings=t,
+                  eigenvalues={"A": ev_A, "A_BK": ev_K, "A_LC": ev_L})

@@ -24,6 +24,7 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.linalg as sla
 
+from .. import numerics
 from ..errors import AssumptionError, SolverError
 
 METHODS = ("schur", "scipy", "lanzon")
@@ -76,18 +77,102 @@ def split_indefinite(S: np.ndarray, rtol: float = 1e-13) -> tuple[np.ndarray, np
     return B1, B2
 
 
-def _schur(A_K, Rc, C_K):
-    """Ordered real Schur form of H_M, keeping the anti-stable invariant subspace."""
-    n = A_K.shape[0]
+@dataclass(frozen=True)
+class HamiltonianSchur:
+    """One ordered real Schur form H_M U = U T (anti-stable eigenvalues first): the
+    eigenvalues, the Assump:Rc test and the solution Q_c of (AREFinal) all come from it.
+
+    The call is the one of ``scipy.linalg.schur(H, output='real', sort='rhp')`` (same
+    LAPACK routine, workspace and selection), so Q_c is bit for bit the one of that
+    route; dgees hands back the eigenvalues with it.
+    """
+
+    T: np.ndarray
+    U: np.ndarray
+    eigenvalues: np.ndarray  # in the order of T's diagonal
+    sdim: int                # eigenvalues with Re >= 0; -1: the reordering failed
+    norm: float              # ||H_M||_F
+
+    @property
+    def n(self) -> int:
+        return self.T.shape[0] // 2
+
+    def axis_test(self, noise_factor: float = numerics.NOISE_FACTOR) -> numerics.AxisTest:
+        """Assump:Rc's imaginary-axis rule (:func:`phsdesign.numerics.axis_test_from_schur`)."""
+        return numerics.axis_test_from_schur(self.T, self.eigenvalues, self.norm,
+                                             noise_factor)
+
+    def solution(self) -> np.ndarray:
+        """Q_c = U21 U11^-1 on the anti-stable invariant subspace."""
+        n = self.n
+        if self.sdim < 0:
+            raise AssumptionError(
+                "Assumption Rc fails: the eigenvalues of H_M could not be separated at "
+                "the imaginary axis (LAPACK's reordering failed: eigenvalues on or within "
+                "round-off of the axis)")
+        if self.sdim != n:
+            raise AssumptionError(
+                f"Assumption Rc fails: H_M has {self.sdim} eigenvalues in the open right "
+                f"half-plane, expected {n} (eigenvalues on or near the imaginary axis)")
+        U11, U21 = self.U[:n, :n], self.U[n:, :n]
+        Qc = np.linalg.solve(U11.T, U21.T).T  # U21 U11^-1
+        return 0.5 * (Qc + Qc.T)
+
+
+def real_schur(a: np.ndarray, sort: bool = False):
+    """(T, U, eigenvalues, sdim) of ``a`` by LAPACK dgees, called as
+    ``scipy.linalg.schur(a, output='real', sort='rhp' if sort else None)`` calls it (same
+    workspace and selection: the same T and U bit for bit), with the eigenvalues that
+    scipy's wrapper drops."""
+    gees = sla.lapack.dgees
+    lwork = int(gees(lambda x, y: None, a, lwork=-1)[-2][0])
+    select = (lambda x, y: x >= 0.0) if sort else (lambda x, y: None)
+    T, sdim, wr, wi, U, _, info = gees(select, a, lwork=lwork, sort_t=int(sort))
+    if info == a.shape[0] + 1:
+        raise np.linalg.LinAlgError("Eigenvalues could not be separated for reordering.")
+    if info == a.shape[0] + 2:
+        raise np.linalg.LinAlgError("Leading eigenvalues do not satisfy sort condition.")
+    if info != 0:
+        raise np.linalg.LinAlgError("Schur form not found. Possibly ill-conditioned.")
+    return T, U, wr + 1j * wi, int(sdim)
+
+
+def hamiltonian_schur(A_K, Rc, C_K) -> HamiltonianSchur:
+    """The ordered real Schur form of H_M (:class:`HamiltonianSchur`)."""
     H = hamiltonian(A_K, Rc, C_K)
-    _, U, sdim = sla.schur(H, output="real", sort="rhp")
-    if sdim != n:
-        raise AssumptionError(
-            f"Assumption Rc fails: H_M has {sdim} eigenvalues in the open right half-plane, "
-            f"expected {n} (eigenvalues on or near the imaginary axis)")
-    U11, U21 = U[:n, :n], U[n:, :n]
-    Qc = np.linalg.solve(U11.T, U21.T).T  # U21 U11^-1
-    return 0.5 * (Qc + Qc.T), 1
+    if not np.all(np.isfinite(H)):
+        raise SolverError("H_M has non-finite entries")
+    try:
+        T, U, ev, sdim = real_schur(H, sort=True)
+    except np.linalg.LinAlgError as exc:
+        if "sort" not in str(exc) and "reordering" not in str(exc):
+            raise
+        # the reordering failed: eigenvalues on (or within round-off of) the axis. The
+        # unordered form still gives the eigenvalues and the axis test; no Q_c.
+        T, U, ev, _ = real_schur(H)
+        sdim = -1
+    return HamiltonianSchur(T=T, U=U, eigenvalues=ev, sdim=sdim,
+                            norm=float(np.linalg.norm(H)))
+
+
+def lyapunov(a: np.ndarray, q: np.ndarray):
+    """X with a X + X a^T = q, and the eigenvalues of ``a``: the arithmetic of
+    ``scipy.linalg.solve_continuous_lyapunov`` (one real Schur form, then LAPACK trsyl;
+    the same X bit for bit), keeping the eigenvalues that its Schur form gives."""
+    r, u, ev, _ = real_schur(a)
+    f = u.T.dot(q.dot(u))
+    y, scale, info = sla.lapack.dtrsyl(r, r, f, tranb="T")
+    if info < 0:
+        raise ValueError(f"dtrsyl: illegal value in argument {-info}")
+    y *= scale
+    return u.dot(y).dot(u.T), ev
+
+
+def _schur(A_K, Rc, C_K, decomposition: HamiltonianSchur | None = None):
+    """Ordered real Schur form of H_M, keeping the anti-stable invariant subspace
+    (``decomposition``: that form, when already computed)."""
+    hs = hamiltonian_schur(A_K, Rc, C_K) if decomposition is None else decomposition
+    return hs.solution(), 1
 
 
 def _scipy(A_K, Rc, C_K):
@@ -176,6 +261,15 @@ def _inverse_spd(P, what):
 _SOLVERS = {"schur": _schur, "scipy": _scipy, "lanzon": _lanzon}
 
 
+def _newton_correction(Qc, A_K, Rc, C_K):
+    """The Newton correction Delta at Q_c: M^T Delta + Delta M = -Res(Q_c) with
+    M = A_K + 2 R_c Q_c; returns (Delta, eigenvalues of M)."""
+    M = A_K + 2.0 * Rc @ Qc
+    t1 = A_K.T @ Qc
+    Res = t1 + t1.T + 2.0 * Qc @ Rc @ Qc + C_K
+    return lyapunov(M.T, -Res)
+
+
 def newton_refine(Qc, A_K, Rc, C_K, max_steps: int = 2):
     """Newton steps on (AREFinal) from Q_c; keeps a step only if it lowers the residual.
 
@@ -187,11 +281,8 @@ def newton_refine(Qc, A_K, Rc, C_K, max_steps: int = 2):
     res = are_residual(Qc, A_K, Rc, C_K)
     steps = 0
     for _ in range(max_steps):
-        M = A_K + 2.0 * Rc @ Qc
-        t1 = A_K.T @ Qc
-        Res = t1 + t1.T + 2.0 * Qc @ Rc @ Qc + C_K
         try:
-            Delta = sla.solve_continuous_lyapunov(M.T, -Res)
+            Delta, _ = _newton_correction(Qc, A_K, Rc, C_K)
         except (np.linalg.LinAlgError, ValueError):
             break
         Qn = Qc + 0.5 * (Delta + Delta.T)
@@ -202,8 +293,31 @@ def newton_refine(Qc, A_K, Rc, C_K, max_steps: int = 2):
     return Qc, steps
 
 
+def newton_check(Qc, A_K, Rc, C_K) -> dict:
+    """A check of Q_c that costs one Lyapunov solve instead of a second Riccati solve.
+
+    - ``relative_difference``: ||Delta||_F / ||Q_c||_F for the Newton correction Delta
+      at Q_c (:func:`newton_refine`): to first order Delta = Q* - Q_c, the distance to
+      the exact solution Q*, found by another algorithm (Bartels-Stewart on the
+      closed-loop matrix M = A_K + 2 R_c Q_c, not the invariant subspace of H_M);
+    - ``anti_stable_margin``: min Re lambda(M) / max |lambda(M)|, > 0 when Q_c is the
+      anti-stabilizing solution Prop:Main needs (M anti-Hurwitz; the Lyapunov solve
+      then has a unique solution).
+    """
+    try:
+        Delta, ev = _newton_correction(Qc, A_K, Rc, C_K)
+    except (np.linalg.LinAlgError, ValueError) as exc:
+        raise SolverError(f"the Newton check of Q_c failed: {exc}") from exc
+    Delta = 0.5 * (Delta + Delta.T)
+    margin = float(ev.real.min() / max(np.abs(ev).max(), 1e-300)) if ev.size else 1.0
+    return {"method": "newton",
+            "relative_difference": float(np.linalg.norm(Delta) / np.linalg.norm(Qc)),
+            "anti_stable_margin": margin}
+
+
 def solve_spr_are(A_K: np.ndarray, Rc: np.ndarray, C_K: np.ndarray, method: str = "schur",
-                  rtol: float = RESIDUAL_RTOL, refine: bool = False) -> RiccatiResult:
+                  rtol: float = RESIDUAL_RTOL, refine: bool = False,
+                  decomposition: HamiltonianSchur | None = None) -> RiccatiResult:
     """Symmetric positive definite solution Q_c of (AREFinal).
 
     Parameters
@@ -220,6 +334,9 @@ def solve_spr_are(A_K: np.ndarray, Rc: np.ndarray, C_K: np.ndarray, method: str 
     refine : bool
         Apply :func:`newton_refine` to the method's answer (reported as
         ``refinement_steps``).
+    decomposition : HamiltonianSchur, optional
+        The ordered Schur form of H_M for these matrices, when already computed (the
+        ``schur`` route then does no decomposition of its own).
 
     Raises
     ------
@@ -232,7 +349,10 @@ def solve_spr_are(A_K: np.ndarray, Rc: np.ndarray, C_K: np.ndarray, method: str 
         solver = _SOLVERS[method]
     except KeyError:
         raise ValueError(f"Unknown Riccati method {method!r}; expected one of {METHODS}") from None
-    Qc, iters = solver(A_K, Rc, C_K)
+    if method == "schur" and decomposition is not None:
+        Qc, iters = _schur(A_K, Rc, C_K, decomposition)
+    else:
+        Qc, iters = solver(A_K, Rc, C_K)
     if not np.all(np.isfinite(Qc)):
         raise SolverError(f"Riccati method {method!r} returned non-finite entries")
     steps = 0
