@@ -14,7 +14,9 @@ Written into ``out`` (default ``results/paper/``):
   ``ErrorNorm.png``, ``EstimatedEnergies.png``, ``Deformation.png``: the simulations of
   Section 4.3.
 - ``summary.md``: the paper's stated settings beside what was computed, figures linked.
-- ``design1/``, ``design2/``, ``wave/``: the full design, verify and simulate outputs.
+- ``design1/``, ``design2/``, ``wave/``: the design, verify and simulate results
+  (matrices, JSON, configs). Their figures would repeat the panels above, so they are
+  not drawn again: each loop's eigenvalues are computed once and serve its panel.
 
 ``fast=True`` (``PAPER_FAST=1``) samples the simulations at dt = 1e-4 instead of 1e-5;
 the method is exact at any step, so only the plots' time resolution changes.
@@ -22,6 +24,7 @@ the method is exact at any step, so only the plots' time resolution changes.
 
 from __future__ import annotations
 
+import os
 import time
 from pathlib import Path
 
@@ -53,33 +56,26 @@ def _design(cfg_path, out, overrides=()):
 
     cfg = config_mod.load_config(cfg_path, list(overrides))
     d = design(cfg)
-    io.write_design(d, out, plot=True, update_latest=False)
+    io.write_design(d, out, plot=False, update_latest=False)  # its figure: panel (a)
     return d
 
 
-def reproduce(out="results/paper", fast: bool = False, configs=None, log=print) -> dict:
-    """Regenerate every figure and ``summary.md``; return {figure name: path}."""
+def _wave_task(out: Path, cdir: Path) -> dict:
+    """Example 1: design, verify against the LQG baseline, its figure; returns the
+    summary's values (plain data: the task may run in a worker process)."""
     from . import plots
-    from .analysis import simulate as sim
     from .analysis import verify
     from .synthesis.lqg import lqg_controller
 
-    out = Path(out)
-    cdir = _configs_dir(configs)
-    figs, rows, timings = {}, {}, {}
-    t_all = time.perf_counter()
-
-    # -- Example 1: the wave equation's spillover --------------------------------------
     t0 = time.perf_counter()
     dw = _design(cdir / WAVE["config"], out / "wave",
                  [f"plant.n_c={WAVE['n_c']}", "design.riccati.method=schur"])
     vw = verify.verify(dw, WAVE["refined"], baseline="lqg")
-    verify.write_result(vw, out / "wave")
+    verify.write_result(vw, out / "wave", plot=False)  # its figure: panel (b)
     lqg, _ = lqg_controller(dw.config, dw.plant, dw.K)
     L_lqg = lqg.By
     P = dw.plant
-    eA = np.linalg.eigvals(P.A)
-    eAK = np.linalg.eigvals(P.A - P.B @ dw.K)
+    eA, eAK = dw.eigenvalues["A"], dw.eigenvalues["A_BK"]  # computed by the design
     panels = [
         (f"(a) LQG observer design, n_c = {P.n}",
          {"A": eA, "A_BK": eAK, "A_LC": np.linalg.eigvals(P.A - L_lqg @ P.C)}),
@@ -87,72 +83,126 @@ def reproduce(out="results/paper", fast: bool = False, configs=None, log=print) 
          f"max Re = {vw.baseline.max_real:.3g}",
          {"A_h": vw.eig_plant, "A_cl": vw.baseline.spectrum.eig}),
         (f"(a) SPR-PH design (Prop:Main), n_c = {P.n}, R_c = {dw.alpha:g} I",
-         {"A": eA, "A_BK": eAK, "A_LC": np.linalg.eigvals(P.A - dw.L @ P.C)}),
+         {"A": eA, "A_BK": eAK, "A_LC": dw.eigenvalues["A_LC"]}),
         (f"(b) SPR-PH on the refined model n = {vw.n_c}: {vw.verdict}\n"
          f"max Re = {vw.loop.max_real:.3g}",
          {"A_h": vw.eig_plant, "A_cl": vw.loop.spectrum.eig}),
     ]
-    figs["ClosedLoopEigenvalues2"] = io.save_figure(plots.eigenvalue_panels(
+    fig = io.save_figure(plots.eigenvalue_panels(
         panels, "Wave equation (Example 1): spillover of the LQG design, cured by the "
                 "SPR-PH design"), out / "ClosedLoopEigenvalues2.png")
-    rows["wave"] = {"design": dw, "verify": vw}
-    timings["wave"] = time.perf_counter() - t0
+    lq = dw.config["design"]["lqr"]
+    values = {"n_c": dw.plant.n, "refined": vw.n_c, "alpha": dw.alpha, "Q": lq["Q"],
+              "R": lq["R"], "verdict": vw.verdict, "max_real": vw.loop.max_real,
+              "baseline_verdict": vw.baseline.verdict,
+              "baseline_max_real": vw.baseline.max_real}
+    return {"key": "wave", "values": values, "figures": {"ClosedLoopEigenvalues2": fig},
+            "sim": None, "seconds": time.perf_counter() - t0}
 
-    # -- the two beam designs ------------------------------------------------------------
-    sims = {}
-    for key, ps in PAPER.items():
-        t0 = time.perf_counter()
-        d = _design(cdir / ps["config"], out / key,
-                    [f"design.riccati.method={ps['method']}",
-                     "design.riccati.cross_check=schur"])
-        v = verify.verify(d, VERIFY_N, baseline="lqg")
-        verify.write_result(v, out / key)
-        P = d.plant
-        num = key[-1]
-        panels = [
-            (f"(a) design {num}: n_c = {P.n}, R_LQR = {ps['R_LQR']:g} I, R_c = {d.alpha:g} I",
-             {"A": np.linalg.eigvals(P.A), "A_BK": np.linalg.eigvals(P.A - P.B @ d.K),
-              "A_LC": np.linalg.eigvals(P.A - d.L @ P.C)}),
-            (f"(b) closed loop on n = {v.n_c}: {v.verdict}, max Re = {v.loop.max_real:.3g}",
-             {"A_h": v.eig_plant, "A_cl": v.loop.spectrum.eig}),
-        ]
-        name = f"EigenvaluesAllAREDesign{num}"
-        figs[name] = io.save_figure(plots.eigenvalue_panels(
-            panels, f"Timoshenko beam, design {num}"), out / f"{name}.png")
-        cfg = d.config
-        dt = FAST_DT if fast else None
-        scen = sim.scenario(cfg, dt=dt)
-        s = sim.simulate(d, scen)
-        sim.write_simulation(s, out / key, cfg, plot=False)
-        sims[key] = s
-        rows[key] = {"design": d, "verify": v, "sim": s}
-        timings[key] = time.perf_counter() - t0
 
-    # -- Section 4.3 figures -----------------------------------------------------------
+def _beam_task(key: str, out: Path, cdir: Path, fast: bool) -> dict:
+    """One beam design of Section 4.2: design, verify, its eigenvalue figure, the
+    simulation of Section 4.3 (and for design 2 the deformation run and figure; for
+    design 1 the figures of its simulation alone). Returns the summary's cells, the
+    figures and the simulation (for the figures that compare both designs)."""
+    from . import plots
+    from .analysis import simulate as sim
+    from .analysis import verify
+
     t0 = time.perf_counter()
-    both = [sims["design1"], sims["design2"]]
+    ps = PAPER[key]
+    d = _design(cdir / ps["config"], out / key,
+                [f"design.riccati.method={ps['method']}", "design.riccati.cross_check=schur"])
+    v = verify.verify(d, VERIFY_N, baseline="lqg")
+    verify.write_result(v, out / key, plot=False)  # its figure: panel (b)
+    P = d.plant
+    num = key[-1]
+    panels = [
+        (f"(a) design {num}: n_c = {P.n}, R_LQR = {ps['R_LQR']:g} I, R_c = {d.alpha:g} I",
+         d.eigenvalues),
+        (f"(b) closed loop on n = {v.n_c}: {v.verdict}, max Re = {v.loop.max_real:.3g}",
+         {"A_h": v.eig_plant, "A_cl": v.loop.spectrum.eig}),
+    ]
+    figs = {}
+    name = f"EigenvaluesAllAREDesign{num}"
+    figs[name] = io.save_figure(plots.eigenvalue_panels(
+        panels, f"Timoshenko beam, design {num}"), out / f"{name}.png")
+    dt = FAST_DT if fast else None
+    s = sim.simulate(d, sim.scenario(d.config, dt=dt))
+    sim.write_simulation(s, out / key, d.config, plot=False)
+    if key == "design1":
+        figs["ErrorNorm"] = io.save_figure(plots.error_norm(s), out / "ErrorNorm.png")
+        figs["EstimatedEnergies"] = io.save_figure(plots.energies(s),
+                                                   out / "EstimatedEnergies.png")
+    if key == "design2":
+        s_def = sim.simulate(d, sim.scenario(d.config, deformation=True, dt=dt))
+        sim.write_simulation(s_def, out / key, d.config, plot=False)
+        figs["Deformation"] = io.save_figure(plots.deformation(s_def),
+                                             out / "Deformation.png")
+    return {"key": key, "values": _beam_cells(d, v, s), "figures": figs, "sim": s,
+            "seconds": time.perf_counter() - t0}
+
+
+def _task(kind: str, *a):
+    """Module-level entry of the worker processes (it is pickled by name)."""
+    return _wave_task(*a) if kind == "wave" else _beam_task(kind, *a)
+
+
+#: Figure order of the summary and of the log.
+FIGURES = ("ClosedLoopEigenvalues2", "EigenvaluesAllAREDesign1", "EigenvaluesAllAREDesign2",
+           "DifferentDesign", "ObserverDesign", "RealVsDiscretized", "ErrorNorm",
+           "EstimatedEnergies", "Deformation")
+
+
+def reproduce(out="results/paper", fast: bool = False, configs=None, log=print,
+              jobs: int | None = None) -> dict:
+    """Regenerate every figure and ``summary.md``; return {figure name: path}.
+
+    The three loops (the wave's, designs 1 and 2) are independent: they run in ``jobs``
+    worker processes (default: 2 where there are 2 cores or more; 1 runs them here), each
+    with one BLAS thread (:func:`phsdesign.batch.executor.run_tasks`). Each computes its
+    eigenvalues, verification and simulation once, and draws every figure that needs
+    only its own results; the three figures that compare the designs are drawn here.
+    ``jobs`` changes no design, controller, simulation or printed number; the verified
+    eigenvalue arrays agree within their error bounds (LAPACK's eigenvalues move in the
+    last bits with the BLAS thread count and a process's memory layout;
+    tests/test_paper.py). Measured here (2 cores): 16 s with 2 workers, 19 s with 1,
+    35 s before the figures were drawn without mathtext and layout engine.
+    """
+    from . import plots
+    from .batch.executor import run_tasks
+
+    out = Path(out)
+    cdir = _configs_dir(configs)
+    t_all = time.perf_counter()
+    if jobs is None:
+        jobs = 2 if (os.cpu_count() or 1) >= 2 else 1
+    # the longest first: design 2 carries the deformation run
+    tasks = [("design2", out, cdir, fast), ("design1", out, cdir, fast),
+             ("wave", out, cdir)]
+    res = {r["key"]: r for r in run_tasks(_task, tasks, jobs=jobs)}
+    figs = {}
+    for r in res.values():
+        figs.update(r["figures"])
+    timings = {k: res[k]["seconds"] for k in ("wave", "design1", "design2")}
+
+    t0 = time.perf_counter()
+    both = [res["design1"]["sim"], res["design2"]["sim"]]
     figs["DifferentDesign"] = io.save_figure(plots.tip_displacement(both),
                                              out / "DifferentDesign.png")
     figs["ObserverDesign"] = io.save_figure(plots.observer_error(both),
                                             out / "ObserverDesign.png")
     figs["RealVsDiscretized"] = io.save_figure(plots.approximation_error(both),
                                                out / "RealVsDiscretized.png")
-    figs["ErrorNorm"] = io.save_figure(plots.error_norm(sims["design1"]),
-                                       out / "ErrorNorm.png")
-    figs["EstimatedEnergies"] = io.save_figure(plots.energies(sims["design1"]),
-                                               out / "EstimatedEnergies.png")
-    d2 = rows["design2"]["design"]
-    scen_def = sim.scenario(d2.config, deformation=True, dt=FAST_DT if fast else None)
-    s_def = sim.simulate(d2, scen_def)
-    sim.write_simulation(s_def, out / "design2", d2.config, plot=False)
-    figs["Deformation"] = io.save_figure(plots.deformation(s_def), out / "Deformation.png")
-    timings["simulation_figures"] = time.perf_counter() - t0
+    timings["comparison_figures"] = time.perf_counter() - t0
     timings["total"] = time.perf_counter() - t_all
+    figs = {k: figs[k] for k in FIGURES}
 
-    summary = summary_markdown(rows, figs, out, fast, timings)
+    values = {k: r["values"] for k, r in res.items()}
+    summary = summary_markdown(values, figs, out, fast, timings)
     io.atomic_write_text(out / "summary.md", summary)
     figs["summary"] = out / "summary.md"
-    io.save_json(out / "paper.json", {"fast": fast, "timings_s": timings,
+    io.save_json(out / "paper.json", {"fast": fast, "jobs": jobs, "timings_s": timings,
                                       "versions": io.package_versions(),
                                       "figures": {k: str(v) for k, v in figs.items()}})
     for k, p in figs.items():
@@ -164,8 +214,38 @@ def _g(x, fmt=".3g"):
     return "n/a" if x is None else format(x, fmt)
 
 
-def summary_markdown(rows, figs, out, fast, timings) -> str:
-    """The summary table: the paper's settings beside the computed figures."""
+def _beam_cells(d, v, s) -> dict:
+    """The computed column of the summary table for one beam design."""
+    ric = d.diagnostics["riccati"]
+    sa = d.diagnostics["spectral_abscissa"]
+    lq = d.config["design"]["lqr"]
+    sp = s.summary()["plant"]
+    return {
+        "n_c": str(d.plant.n), "h [m]": f"{d.plant.h:.4f}",
+        "Q_LQR": f"{lq['Q']:g} I", "R_LQR": f"{lq['R']:g} I", "R_c": f"{d.alpha:g} I",
+        "Riccati method": ric["method"],
+        "relative residual (after Newton refinement)": _g(ric["relative_residual"], ".1e"),
+        "Newton refinement steps": str(ric["refinement_steps"]),
+        "iterations": str(ric["iterations"]),
+        "cross-check (schur) difference": _g(ric["cross_check"]["relative_difference"],
+                                             ".1e") if ric["cross_check"] else "n/a",
+        "min eig(Q_c)": _g(ric["min_eig_Qc"], ".4g"),
+        "cond(Q_c)": _g(ric["cond_Qc"], ".3g"),
+        "max Re lambda(A - BK)": _g(sa["A_BK"], ".4g"),
+        "max Re lambda(A - LC)": _g(sa["A_LC"], ".4g"),
+        f"max Re lambda(A_cl), n = {v.n_c}": f"{v.loop.max_real:.3g} "
+                                              f"(noise floor {v.loop.noise_floor:.1e})",
+        f"verdict, n = {v.n_c}": v.verdict,
+        f"LQG baseline, n = {v.n_c}": f"{v.baseline.verdict} "
+                                     f"(max Re {v.baseline.max_real:.3g})",
+        "final tip displacement w(b, 0.4) [mm]": f"{1e3 * sp['final_tip_displacement']:.3f}",
+        "2 % settling time after the step [s]": _g(sp["settling_time_2pct"], ".3f"),
+    }
+
+
+def summary_markdown(values, figs, out, fast, timings) -> str:
+    """The summary table: the paper's settings beside the computed figures
+    (``values``: each task's plain values, :func:`_beam_cells` for the beams)."""
     lines = ["# Reproduction of the paper's results", "",
              "Toledo, Wu, Ramirez, Le Gorrec: *Observer-based boundary control of distributed "
              "port-Hamiltonian systems*, Sections 3-4. Every number below was recomputed by "
@@ -176,33 +256,7 @@ def summary_markdown(rows, figs, out, fast, timings) -> str:
              "|---|---|---|---|---|"]
 
     def cell(key, what):
-        r = rows[key]
-        d, v, s = r["design"], r["verify"], r["sim"]
-        ric = d.diagnostics["riccati"]
-        sa = d.diagnostics["spectral_abscissa"]
-        lq = d.config["design"]["lqr"]
-        sp = s.summary()["plant"]
-        return {
-            "n_c": str(d.plant.n), "h [m]": f"{d.plant.h:.4f}",
-            "Q_LQR": f"{lq['Q']:g} I", "R_LQR": f"{lq['R']:g} I", "R_c": f"{d.alpha:g} I",
-            "Riccati method": ric["method"],
-            "relative residual (after Newton refinement)": _g(ric["relative_residual"], ".1e"),
-            "Newton refinement steps": str(ric["refinement_steps"]),
-            "iterations": str(ric["iterations"]),
-            "cross-check (schur) difference": _g(ric["cross_check"]["relative_difference"],
-                                                 ".1e") if ric["cross_check"] else "n/a",
-            "min eig(Q_c)": _g(ric["min_eig_Qc"], ".4g"),
-            "cond(Q_c)": _g(ric["cond_Qc"], ".3g"),
-            "max Re lambda(A - BK)": _g(sa["A_BK"], ".4g"),
-            "max Re lambda(A - LC)": _g(sa["A_LC"], ".4g"),
-            f"max Re lambda(A_cl), n = {v.n_c}": f"{v.loop.max_real:.3g} "
-                                                  f"(noise floor {v.loop.noise_floor:.1e})",
-            f"verdict, n = {v.n_c}": v.verdict,
-            f"LQG baseline, n = {v.n_c}": f"{v.baseline.verdict} "
-                                         f"(max Re {v.baseline.max_real:.3g})",
-            "final tip displacement w(b, 0.4) [mm]": f"{1e3 * sp['final_tip_displacement']:.3f}",
-            "2 % settling time after the step [s]": _g(sp["settling_time_2pct"], ".3f"),
-        }[what]
+        return values[key][what]
 
     def stated(key):
         ps = PAPER[key]
@@ -223,19 +277,18 @@ def summary_markdown(rows, figs, out, fast, timings) -> str:
     for k in keys:
         p1, p2 = paper1.get(k, "not stated"), paper2.get(k, "not stated")
         lines.append(f"| {k} | {p1} | {cell('design1', k)} | {p2} | {cell('design2', k)} |")
-    w = rows["wave"]
-    dw, vw = w["design"], w["verify"]
+    w = values["wave"]
     lines += ["", "## Wave equation spillover (Example 1)", "",
               "| | paper | computed |", "|---|---|---|",
-              f"| design size n_c | {WAVE['paper_n_c']} | {dw.plant.n} (the staggered grid "
+              f"| design size n_c | {WAVE['paper_n_c']} | {w['n_c']} (the staggered grid "
               "needs an even n_c) |",
-              f"| refined size | {WAVE['paper_refined']} | {vw.n_c} |",
-              f"| LQG design on the refined model | unstable | {vw.baseline.verdict} "
-              f"(max Re {vw.baseline.max_real:.3g}) |",
-              f"| SPR-PH design on the refined model | stable (Prop:Main) | {vw.verdict} "
-              f"(max Re {vw.loop.max_real:.3g}) |",
-              f"| weights | LQR, not stated | Q_LQR = {dw.config['design']['lqr']['Q']:g} I, "
-              f"R_LQR = {dw.config['design']['lqr']['R']:g}, R_c = {dw.alpha:g} I |",
+              f"| refined size | {WAVE['paper_refined']} | {w['refined']} |",
+              f"| LQG design on the refined model | unstable | {w['baseline_verdict']} "
+              f"(max Re {w['baseline_max_real']:.3g}) |",
+              f"| SPR-PH design on the refined model | stable (Prop:Main) | {w['verdict']} "
+              f"(max Re {w['max_real']:.3g}) |",
+              f"| weights | LQR, not stated | Q_LQR = {w['Q']:g} I, "
+              f"R_LQR = {w['R']:g}, R_c = {w['alpha']:g} I |",
               "", "## Figures", ""]
     for k, p in figs.items():
         lines.append(f"- {k}: [{Path(p).name}]({Path(p).relative_to(out)})")

@@ -85,3 +85,49 @@ def test_final_tip_displacement_is_the_closed_loop_steady_state(paper_out):
         w_ss = tip_displacement_operator(Ph) @ x[:Ph.n]
         w_final = float(_row(text, "final tip displacement w(b, 0.4) [mm]")[col]) / 1e3
         assert abs(w_final - w_ss) <= 0.02 * abs(w_ss)
+
+
+@pytest.mark.slow
+def test_worker_processes_do_not_change_a_number(paper_out, tmp_path):
+    """The three loops run in worker processes by default; run here, one after the
+    other (jobs = 1): the designs, controllers and simulations are the same bit for
+    bit, the summary the same to its last printed digit, and the verified eigenvalues
+    the same within their own error bounds (LAPACK's eigenvalues move in the last bits
+    with the BLAS thread count and the memory layout of a process)."""
+    from phsdesign.paper import reproduce
+
+    out, _ = paper_out
+    reproduce(tmp_path, fast=True, log=lambda *a: None, jobs=1)
+    files = sorted(p.relative_to(out) for p in out.rglob("*.npz"))
+    assert files and files == sorted(p.relative_to(tmp_path) for p in tmp_path.rglob("*.npz"))
+    for rel in files:
+        a, b = np.load(out / rel), np.load(tmp_path / rel)
+        assert a.files == b.files
+        for k in a.files:
+            assert a[k].dtype == b[k].dtype and a[k].shape == b[k].shape, (rel, k)
+            if rel.name.startswith("verify") and k.startswith(("eig", "baseline_eig")):
+                continue
+            if rel.name.startswith("verify") and k.endswith("certificate_residual"):
+                # a round-off figure (or nan: no certificate for an unstable loop)
+                assert np.isnan(a[k]) == np.isnan(b[k]), (rel, k)
+                assert np.isnan(a[k]) or max(a[k], b[k]) < 1e-10, (rel, k)
+                continue
+            if rel.name.startswith("verify") and k.endswith(("max_real", "noise_floor")):
+                floor = float(a[k.replace("max_real", "noise_floor")])
+                assert float(a[k]) == pytest.approx(float(b[k]), rel=1e-6, abs=floor), (rel, k)
+                continue
+            assert a[k].tobytes() == b[k].tobytes(), (rel, k)
+        for pre in ("", "baseline_"):
+            if rel.name.startswith("verify") and f"{pre}eig_closed_loop" in a.files:
+                x = np.sort_complex(a[f"{pre}eig_closed_loop"])
+                y = np.sort_complex(b[f"{pre}eig_closed_loop"])
+                bound = np.maximum(a[f"{pre}eig_error_bound"].max(), 1e-12 * np.abs(x))
+                assert np.all(np.abs(x - y) <= bound), (rel, pre)
+        if rel.name.startswith("verify"):
+            x, y = np.sort_complex(a["eig_plant"]), np.sort_complex(b["eig_plant"])
+            assert np.abs(x - y).max() <= 1e-12 * np.abs(x).max(), rel
+
+    def body(p):
+        return [ln for ln in p.read_text().splitlines() if not ln.startswith("Wall time")]
+
+    assert body(out / "summary.md") == body(tmp_path / "summary.md")

@@ -16,6 +16,9 @@ def paper(
     fast: bool = typer.Option(False, "--fast", envvar="PAPER_FAST",
                               help="Sample the simulations at dt = 1e-4 s (CI mode; also "
                                    "PAPER_FAST=1)."),
+    jobs: int | None = typer.Option(None, "--jobs", help="Worker processes for the three "
+                                    "loops (default: 2 on 2 cores or more; 1: in this "
+                                    "process). The numbers do not depend on it."),
 ):
     """Reproduce every figure of the paper and results/paper/summary.md."""
     from .. import files
@@ -23,5 +26,9 @@ def paper(
 
     t0 = time.perf_counter()
     files.check_output_dir(out)
-    reproduce(out, fast=fast, log=say)
+    if jobs is not None:
+        from ..batch.executor import check_jobs
+
+        jobs = check_jobs(jobs)
+    reproduce(out, fast=fast, log=say, jobs=jobs)
     say(f"wrote {out}/summary.md and the figures in {time.perf_counter() - t0:.1f} s")

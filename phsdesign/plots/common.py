@@ -29,6 +29,18 @@ STYLES = {
 }
 
 
+def fixed_margins(fig, left=0.75, right=0.15, bottom=0.5, top=0.35, wgap=0.0,
+                  hgap=0.0, nrow=1, ncol=1):
+    """Margins and gaps in inches (room for tick labels, axis labels, titles), as
+    ``subplots_adjust`` fractions of this figure. Cheaper than a layout engine, which
+    draws the figure an extra time to measure every text (a third of a figure's cost)."""
+    W, H = fig.get_size_inches()
+    aw = (W - left - right - (ncol - 1) * wgap) / ncol
+    ah = (H - bottom - top - (nrow - 1) * hgap) / nrow
+    fig.subplots_adjust(left=left / W, right=1 - right / W, bottom=bottom / H,
+                        top=1 - top / H, wspace=wgap / aw, hspace=hgap / ah)
+
+
 def _linthresh(vals, floor, pct=5.0):
     """Linear range of a symlog axis: the decade below the ``pct`` percentile of the
     non-negligible magnitudes (values below 1e-6 of the largest count as zero)."""
@@ -60,7 +72,9 @@ def eigenvalue_axes(ax, sets: dict, title: str | None = None, labels: dict | Non
     ax.set_ylabel("Im λ [rad/s]  (symlog)")
     if title:
         ax.set_title(title, fontsize=10)
-    ax.legend(loc="best", fontsize=8, framealpha=0.9)
+    # lower left: the eigenvalues of these systems lie at Re < 0 in a band about the
+    # real axis and at large |Im|; "best" would search the data for a place (slow)
+    ax.legend(loc="center left", fontsize=8, framealpha=0.9)
     return ax
 
 
@@ -134,7 +148,9 @@ def eigenvalue_panels(panels, suptitle: str | None = None) -> Figure:
     """
     ncol = 2 if len(panels) > 1 else 1
     nrow = int(np.ceil(len(panels) / ncol))
-    fig = Figure(figsize=(6.4 * ncol, 4.9 * nrow), layout="constrained")
+    fig = Figure(figsize=(6.4 * ncol, 4.9 * nrow))
+    fixed_margins(fig, left=0.8, right=0.15, bottom=0.55, top=0.6 + (0.3 if suptitle else 0),
+                  wgap=0.9, hgap=1.2, nrow=nrow, ncol=ncol)
     axs = np.atleast_1d(fig.subplots(nrow, ncol, squeeze=False)).ravel()
     for ax, (title, sets) in zip(axs, panels, strict=False):  # spare axes hidden below
         eigenvalue_axes(ax, sets, title=title)

@@ -5,7 +5,14 @@ from __future__ import annotations
 import numpy as np
 from matplotlib.figure import Figure
 
-from .common import _length_unit, _thin
+from .common import _length_unit, _thin, fixed_margins
+
+_SUB = str.maketrans("0123456789", "\u2080\u2081\u2082\u2083\u2084\u2085\u2086\u2087\u2088\u2089")
+
+
+def _sub(i) -> str:
+    """Subscript digits (plain text: no mathtext, whose parser costs about 1 s)."""
+    return str(i).translate(_SUB)
 
 # Figures of the paper's Section 4.3 from :class:`phsdesign.analysis.simulate.Simulation` results
 # (duck-typed: t, r, ports, plant / model loops, approximation_error, scenario).
@@ -46,16 +53,17 @@ def tip_displacement(sims) -> Figure:
     sims = _as_list(sims)
     many = len(sims) > 1
     scale, unit = _length_unit(*(s.plant.w_tip[0] for s in sims))
-    fig = Figure(figsize=(6.4, 4.0), layout="constrained")
+    fig = Figure(figsize=(6.4, 4.0))
+    fixed_margins(fig)
     ax = fig.add_subplot()
     for i, s in enumerate(sims):
         col = f"C{i}"
-        lab = f"$w_{{{i + 1}}}(b,t)$" if many else "$w(b,t)$"
+        lab = f"w{_sub(i + 1)}(b,t)" if many else "w(b,t)"
         ax.plot(*_thin(s.t, scale * s.plant.w_tip[0]), color=col, lw=1.0,
-                label=f"{lab} {_design_label(s, i, many)} on $P_o$ (n = {s.plant.plant_n})")
+                label=f"{lab} {_design_label(s, i, many)} on P\u2092 (n = {s.plant.plant_n})")
         if s.model is not None:
             ax.plot(*_thin(s.t, scale * s.model.w_tip[0]), color=col, lw=0.8, ls="--",
-                    alpha=0.7, label=f"on its design model $P$ (n = {s.model.plant_n})")
+                    alpha=0.7, label=f"on its design model P (n = {s.model.plant_n})")
         ax.axhline(scale * s.plant.w_tip_steady, color=col, lw=0.6, ls=":")
     _mark_steps(ax, sims[0])
     ax.set_xlabel("t [s]")
@@ -86,24 +94,25 @@ def observer_error(sims) -> Figure:
     sims = [s for s in _as_list(sims) if s.observer]
     many = len(sims) > 1
     scale, unit = _length_unit(*(s.plant.observer_error[0] for s in sims))
-    fig = Figure(figsize=(6.4, 5.6), layout="constrained")
+    fig = Figure(figsize=(6.4, 5.6))
+    fixed_margins(fig, left=0.8, hgap=0.12, nrow=2)
     ax, axl = fig.subplots(2, 1, sharex=True)
     for i, s in enumerate(sims):
         e = s.plant.observer_error[0]
-        lab = (f"$\\tilde w_{{{i + 1}}}(b,t)$ " if many else r"$\tilde w(b,t)$ ") \
+        lab = (f"w\u0303{_sub(i + 1)}(b,t) " if many else "w\u0303(b,t) ") \
             + _design_label(s, i, many)
         ax.plot(*_thin(s.t, scale * e), color=f"C{i}", lw=0.9, label=lab)
         axl.semilogy(*_envelope(s.t, scale * e), color=f"C{i}", lw=1.0,
-                     label=f"{s.name} on $P_o$ (n = {s.plant.plant_n})")
+                     label=f"{s.name} on P\u2092 (n = {s.plant.plant_n})")
         if s.model is not None:
             te, em = _envelope(s.t, scale * s.model.observer_error[0])
             axl.semilogy(te, em + 1e-300, color=f"C{i}", lw=1.0, ls="--",
-                         label=f"{s.name} on $P$ (n = {s.model.plant_n})")
+                         label=f"{s.name} on P (n = {s.model.plant_n})")
     for a in (ax, axl):
         _mark_steps(a, sims[0])
         a.grid(True, alpha=0.3)
-    ax.set_ylabel(rf"$w - \hat w$ at $\zeta = b$ [{unit}]")
-    axl.set_ylabel(rf"envelope of $|w - \hat w|$ [{unit}]")
+    ax.set_ylabel(f"w \u2212 \u0175 at \u03b6 = b [{unit}]")
+    axl.set_ylabel(f"envelope of |w \u2212 \u0175| [{unit}]")
     top = max(np.abs(s.plant.observer_error[0]).max() for s in sims) * scale
     axl.set_ylim(top * 1e-10, top * 30)
     axl.set_xlabel("t [s]")
@@ -120,20 +129,21 @@ def approximation_error(sims) -> Figure:
     sims = [s for s in _as_list(sims) if s.model is not None]
     many = len(sims) > 1
     scale, unit = _length_unit(*(s.approximation_error[0] for s in sims))
-    fig = Figure(figsize=(6.4, 4.0), layout="constrained")
+    fig = Figure(figsize=(6.4, 4.0))
+    fixed_margins(fig)
     ax = fig.add_subplot()
     for i, s in enumerate(sims):
-        lab = (f"$e_{{{i + 1}}}(b,t)$ " if many else "$e(b,t)$ ") + _design_label(s, i, many)
+        lab = (f"e{_sub(i + 1)}(b,t) " if many else "e(b,t) ") + _design_label(s, i, many)
         ax.plot(*_thin(s.t, scale * s.approximation_error[0]), color=f"C{i}", lw=0.8, label=lab)
     _mark_steps(ax, sims[0])
     s0 = sims[0]
     ax.set_xlabel("t [s]")
-    ax.set_ylabel(rf"$w^{{P_o}}(b,t) - w^{{P}}(b,t)$ [{unit}]")
+    ax.set_ylabel(f"w(b,t) on P\u2092 \u2212 w(b,t) on P [{unit}]")
     ax.set_xlim(s0.t[0], s0.t[-1])
     ax.grid(True, alpha=0.3)
     ax.legend(fontsize=8)
-    ax.set_title(f"Approximation error: refined plant $P_o$ (n = {s0.plant.plant_n}) vs "
-                 f"design model $P$ (n = {s0.model.plant_n})", fontsize=10)
+    ax.set_title(f"Approximation error: refined plant P\u2092 (n = {s0.plant.plant_n}) vs "
+                 f"design model P (n = {s0.model.plant_n})", fontsize=10)
     return fig
 
 
@@ -145,18 +155,19 @@ def _ic_labels(sim):
 def error_norm(sim) -> Figure:
     """Paper figure ErrorNorm: ||x(t) - x_hat(t)||_2 on the design model, one curve per
     initial condition (``simulate.initial`` and ``extra_initial``)."""
-    fig = Figure(figsize=(6.4, 4.0), layout="constrained")
+    fig = Figure(figsize=(6.4, 4.0))
+    fixed_margins(fig)
     ax = fig.add_subplot()
     en = sim.model.error_norm
     for j, lab in enumerate(_ic_labels(sim)):
-        ax.semilogy(*_thin(sim.t, en[j] + 1e-300), color=f"C{j}", lw=0.9, label=f"$x(0)$: {lab}")
+        ax.semilogy(*_thin(sim.t, en[j] + 1e-300), color=f"C{j}", lw=0.9, label=f"x(0): {lab}")
     _mark_steps(ax, sim)
     ax.set_ylim(bottom=max(en.max() * 1e-14, 1e-300))
     ax.set_xlabel("t [s]")
-    ax.set_ylabel(r"$\|x(t) - \hat x(t)\|_2$")
+    ax.set_ylabel("\u2016x(t) \u2212 x\u0302(t)\u2016\u2082")
     ax.set_xlim(sim.t[0], sim.t[-1])
     ax.grid(True, which="both", alpha=0.3)
-    ax.legend(fontsize=8, title=r"$\hat x(0) = 0$", title_fontsize=8)
+    ax.legend(fontsize=8, title="x\u0302(0) = 0", title_fontsize=8)
     ax.set_title(f"{sim.name}: observer error on the design model (n = {sim.model.plant_n}), "
                  "figure ErrorNorm", fontsize=10)
     return fig
@@ -169,8 +180,9 @@ def energies(sim) -> Figure:
     """
     from matplotlib.lines import Line2D
 
-    loops = [(sim.plant, "$P_o$")] + ([(sim.model, "$P$")] if sim.model is not None else [])
-    fig = Figure(figsize=(4.8 * len(loops) + 0.0, 4.0), layout="constrained")
+    loops = [(sim.plant, "P\u2092")] + ([(sim.model, "P")] if sim.model is not None else [])
+    fig = Figure(figsize=(4.8 * len(loops) + 0.0, 4.0))
+    fixed_margins(fig, top=0.6, wgap=0.35, ncol=len(loops))
     axs = np.atleast_1d(fig.subplots(1, len(loops), sharey=True))
     labels = _ic_labels(sim)
     for ax, (lr, what) in zip(axs, loops, strict=True):
@@ -187,11 +199,11 @@ def energies(sim) -> Figure:
     top = max(lr.energy.max() for lr, _ in loops)
     axs[0].set_ylim(top * 1e-8, top * 30)
     axs[0].set_ylabel("energy [J]")
-    handles = [Line2D([], [], color="k", lw=0.9, label=r"plant $\frac{1}{2}x^TQx$")]
+    handles = [Line2D([], [], color="k", lw=0.9, label="plant \u00bd x\u1d40Qx")]
     if sim.observer:
         handles.append(Line2D([], [], color="k", lw=0.9, ls="--",
-                              label=r"observer $\frac{1}{2}\hat x^TQ\hat x$"))
-    handles += [Line2D([], [], color=f"C{j}", lw=2, label=f"$x(0)$: {lab}")
+                              label="observer \u00bd x\u0302\u1d40Qx\u0302"))
+    handles += [Line2D([], [], color=f"C{j}", lw=2, label=f"x(0): {lab}")
                 for j, lab in enumerate(labels)]
     axs[0].legend(handles=handles, fontsize=7, loc="upper left")
     fig.suptitle(f"{sim.name}: plant and observer energies (figure EstimatedEnergies)",
@@ -216,20 +228,21 @@ def deformation(sim, max_times: int = 400) -> Figure:
     T, Z = np.meshgrid(tt, z[::zs], indexing="ij")
     from matplotlib.ticker import MaxNLocator
 
-    fig = Figure(figsize=(7.0, 8.0), layout="constrained")
-    gs = fig.add_gridspec(2, 1, height_ratios=[1.5, 1.0])
+    fig = Figure(figsize=(7.0, 8.0))
+    gs = fig.add_gridspec(2, 1, height_ratios=[1.5, 1.0], left=0.1, right=0.97,
+                          bottom=0.065, top=0.95, hspace=0.12)
     ax = fig.add_subplot(gs[0], projection="3d")
     ax.plot_surface(T, Z, scale * WW[:, ::zs], cmap="viridis", rstride=1, cstride=1, linewidth=0,
                     antialiased=False)
     ax.set_xlabel("t [s]")
-    ax.set_ylabel(r"$\zeta$ [m]")
+    ax.set_ylabel("\u03b6 [m]")
     ax.set_zlabel(f"w [{unit}]")
     ax.view_init(elev=28, azim=-58)
     ax.xaxis.set_major_locator(MaxNLocator(5))
     sc = sim.scenario
     steps = ", ".join(f"{p} {v:g} {_unit(p)} at t = {k * sc.dt:g} s"
                       for k, p, v in sc.reference)
-    ax.set_title(f"{sim.name}: displacement w($\\zeta$, t) on $P_o$ "
+    ax.set_title(f"{sim.name}: displacement w(\u03b6, t) on P\u2092 "
                  f"(n = {sim.plant.plant_n})" + (f"\nreference: {steps}" if steps else ""),
                  fontsize=10)
     ax2 = fig.add_subplot(gs[1])
@@ -239,5 +252,5 @@ def deformation(sim, max_times: int = 400) -> Figure:
     fig.colorbar(mesh, ax=ax2, label=f"w [{unit}]")
     _mark_steps(ax2, sim, label=False)
     ax2.set_xlabel("t [s]")
-    ax2.set_ylabel(r"$\zeta$ [m]")
+    ax2.set_ylabel("\u03b6 [m]")
     return fig

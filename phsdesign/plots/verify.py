@@ -19,7 +19,7 @@ def _zoom_axes(ax, res, loop, n_show: int = 24):
     ymax = ev.imag.max() * 1.05 if ev.size else 1.0
     plant = plant[plant.imag <= ymax]
     eigenvalue_axes(ax, {"A_h": plant, "A_cl": ev}, title=None,
-                    labels={"A_cl": rf"$\lambda(A_{{cl}})$, {ev.size} rightmost"})
+                    labels={"A_cl": f"\u03bb(A_cl), {ev.size} rightmost"})
     noise = max(loop.noise_floor, 1e-300)
     a = loop.max_real
     lo = min(ev.real.min() * 1.6, -10 * noise) if ev.size else -10 * noise
@@ -31,13 +31,13 @@ def _zoom_axes(ax, res, loop, n_show: int = 24):
     ax.set_yscale("linear")
     ax.set_ylim(0, ymax)
     ax.axvspan(-noise, noise, color="0.6", alpha=0.35, lw=0, zorder=0,
-               label=f"noise floor $\\pm${noise:.1e}")
+               label=f"noise floor \u00b1{noise:.1e}")
     ax.axvspan(max(noise, 0.0), hi, color="tab:red", alpha=0.06, lw=0, zorder=0)
     j = int(np.argmax(s.eig.real))
     ax.scatter([s.eig[j].real], [abs(s.eig[j].imag)], s=140, facecolors="none",
-               edgecolors="k", lw=1.2, zorder=4, label=f"max Re $\\lambda$ = {a:.3g}")
-    ax.set_ylabel(r"Im $\lambda$ [rad/s]")
-    ax.set_xlabel(r"Re $\lambda$ [1/s]  (symlog, linear within the noise floor)")
+               edgecolors="k", lw=1.2, zorder=4, label=f"max Re \u03bb = {a:.3g}")
+    ax.set_ylabel("Im \u03bb [rad/s]")
+    ax.set_xlabel("Re \u03bb [1/s]  (symlog, linear within the noise floor)")
     ax.legend(loc="lower left", fontsize=7, framealpha=0.9)
     ax.set_title(f"zoom near the imaginary axis: {loop.verdict}", fontsize=9)
 
@@ -60,11 +60,11 @@ def verify_eigenvalues(res) -> Figure:
         if s.discrete:
             _discrete_axes(axs[0, c], axs[1, c], res, loop)
             continue
-        band = "" if s.band is None else (f", band Im $\\lambda$ $\\leq$ {s.band[1]:.3g} "
+        band = "" if s.band is None else (f", band Im \u03bb \u2264 {s.band[1]:.3g} "
                                           "rad/s")
         eigenvalue_axes(axs[0, c], {"A_h": res.eig_plant, "A_cl": s.eig}, title=(
             f"{res.name}: {loop.label}, controller order {res.controller_order} on plant "
-            f"n = {res.n_c}\nmax Re $\\lambda(A_{{cl}})$ = {loop.max_real:.3g} "
+            f"n = {res.n_c}\nmax Re \u03bb(A_cl) = {loop.max_real:.3g} "
             f"(noise floor {loop.noise_floor:.1e}){band}"))
         _plain_labels(axs[0, c].xaxis)
         _plain_labels(axs[0, c].yaxis)
@@ -108,8 +108,8 @@ def abscissa_sweep(results) -> Figure:
     if d is not None:
         ax.axvline(d, color="0.3", ls=":", lw=1, label=f"design size n_c = {d}")
     ax.set_xlabel("refined plant size n")
-    ax.set_ylabel(r"spectral radius $- 1$  (symlog)" if discrete else
-                  r"max Re $\lambda(A_{cl})$ [1/s]  (symlog)")
+    ax.set_ylabel("spectral radius \u2212 1  (symlog)" if discrete else
+                  "max Re \u03bb(A_cl) [1/s]  (symlog)")
     ax.grid(True, which="major", alpha=0.3)
     ax.set_title(f"{results[0].name}: spectral abscissa on refined plants "
                  f"(controller order {results[0].controller_order})", fontsize=10)
@@ -125,7 +125,7 @@ def _discrete_axes(ax, ax2, res, loop):
     th = np.linspace(0, 2 * np.pi, 400)
     ax.plot(np.cos(th), np.sin(th), color="k", lw=0.8)
     ax.scatter(s.eig.real, s.eig.imag, marker="x", color="tab:green", s=20, lw=1,
-               label=r"$\lambda(\Phi_{cl})$")
+               label="\u03bb(\u03a6_cl)")
     ax.set_aspect("equal")
     ax.set_xlabel("Re z")
     ax.set_ylabel("Im z")
@@ -140,7 +140,7 @@ def _discrete_axes(ax, ax2, res, loop):
     lt = _decade_below(noise)
     ax2.scatter(f, d, marker="x", color="tab:green", s=20, lw=1)
     ax2.axhspan(-noise, noise, color="0.6", alpha=0.35, lw=0,
-                label=f"noise floor $\\pm${noise:.1e}")
+                label=f"noise floor \u00b1{noise:.1e}")
     ax2.axhline(0.0, color="k", lw=0.8)
     ax2.axvline(np.pi / dt, color="tab:red", ls=":", lw=1, label="Nyquist frequency")
     ax2.set_yscale("symlog", linthresh=lt)
