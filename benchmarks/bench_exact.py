@@ -10,6 +10,10 @@
   refined closed loop n = 200 and the exact open-loop roots, Muller, argument principle;
   target 5 s. (cxroots was measured elsewhere at 92 s for 30 roots.)
 - ``exact design 1 (process, band 2.8e6, figures)``: the whole command.
+- ``exact general_string.yaml (process)``: varying coefficients (issue 22: target 5 s).
+- REPORTS: ``exact``'s estimate (made before the work, :func:`phsdesign.analysis.exact.
+  estimate_seconds`) against the time and the Magnus steps measured, for the general
+  string and a tapered beam (issue 22: within 3x).
 """
 
 import os
@@ -88,6 +92,43 @@ def _process():
                     os.path.join(_tmp, "design")], check=True, capture_output=True, cwd=_tmp)
 
 
+def _process_string():
+    subprocess.run([sys.executable, "-m", "phsdesign.cli", "exact",
+                    str(ROOT / "configs" / "general_string.yaml"), "--out",
+                    os.path.join(_tmp, "string")], check=True, capture_output=True, cwd=_tmp)
+
+
+#: The tapered beam of the estimate report: configs/beam.yaml with rho, I_rho ~ (1 - z)
+#: and (1 - z)^3, EI ~ (1 - z)^3 (a cantilever thinning towards its tip).
+TAPERED = ['plant.parameters.rho="0.0643 * (1 - z)"',
+           'plant.parameters.EI="37.0116 * (1 - z)**3"',
+           'plant.parameters.I_rho="2.1485e-6 * (1 - z)**3"']
+
+
+def _estimates() -> str:
+    """exact's estimate against what it measures (open loop, no figures)."""
+    import time
+
+    from phsdesign.analysis.exact import exact
+
+    rows = ["| plant | band [rad/s] | estimated [s] | measured [s] | ratio | Magnus steps "
+            "estimated | done |", "|---|---:|---:|---:|---:|---:|---:|"]
+    cases = [("general_string.yaml", [], None), ("beam.yaml, tapered", TAPERED, 1e6),
+             ("beam.yaml, tapered", TAPERED, None)]
+    for name, over, band in cases:
+        cfg = phsdesign.load_config(ROOT / "configs" / name.split(",")[0], over)
+        t0 = time.perf_counter()
+        r = exact(cfg, band=band)
+        t = time.perf_counter() - t0
+        w = r.work
+        rows.append(f"| {name} | {r.open_loop.w_max:.3g} | {w['estimated_seconds']:.1f} | "
+                    f"{t:.1f} | {t / w['estimated_seconds']:.2f} | "
+                    f"{w['magnus_steps_estimated']:.3g} | {w['magnus_steps']:.3g} |")
+    return "\n".join(rows)
+
+
+REPORTS = [_estimates]
+
 BENCHMARKS = [
     {"name": "exact eigenfrequencies textbook scan (expm + brentq)", "func": _eigs_textbook,
      "setup": _setup, "repeat": 3},
@@ -103,4 +144,6 @@ BENCHMARKS = [
      "func": _closed, "setup": _setup, "repeat": 5, "target_s": 5.0},
     {"name": "exact design 1 (process, band 2.8e6, figures)", "func": _process,
      "setup": _setup, "repeat": 2},
+    {"name": "exact general_string.yaml (process)", "func": _process_string,
+     "repeat": 2, "warmup": False, "target_s": 5.0},
 ]

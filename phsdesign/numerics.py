@@ -171,26 +171,76 @@ _PADE13 = (64764752532480000.0, 32382376266240000.0, 7771770303897600.0,
            1187353796428800.0, 129060195264000.0, 10559470521600.0, 670442572800.0,
            33522128640.0, 1323241920.0, 40840800.0, 960960.0, 16380.0, 182.0, 1.0)
 _THETA13 = 5.371920351148152
+#: The lower-degree approximants of Higham (2005), Table 2.3 (degree: 1-norm bound,
+#: coefficients b_0..b_m): used for a whole stack when all its norms are below theta_m.
+_PADE_LOW = {
+    3: (1.495585217958292e-002, (120.0, 60.0, 12.0, 1.0)),
+    5: (2.539398330063230e-001, (30240.0, 15120.0, 3360.0, 420.0, 30.0, 1.0)),
+    7: (9.504178996162932e-001, (17297280.0, 8648640.0, 1995840.0, 277200.0, 25200.0,
+                                 1512.0, 56.0, 1.0)),
+    9: (2.097847961257068e+000, (17643225600.0, 8821612800.0, 2075673600.0, 302702400.0,
+                                 30270240.0, 2162160.0, 110880.0, 3960.0, 90.0, 1.0)),
+}
+
+
+def expm_2x2(A: np.ndarray) -> np.ndarray:
+    """exp of every 2 x 2 matrix of a stack (..., 2, 2) in closed form:
+    exp(A) = e^m (cosh(d) I + sinh(d)/d (A - m I)), m = tr(A)/2, d^2 = m^2 - det(A)
+    (the eigenvalues are m +- d; cosh d and sinh(d)/d are even in d, so the branch of
+    the root does not matter). Elementwise over the stack: no matrix products."""
+    A = np.asarray(A)
+    a, b, c, d_ = A[..., 0, 0], A[..., 0, 1], A[..., 1, 0], A[..., 1, 1]
+    m = 0.5 * (a + d_)
+    h = 0.5 * (a - d_)
+    dl = np.sqrt(h * h + b * c + 0j)
+    small = np.abs(dl) < 1e-3
+    d2 = dl * dl
+    with np.errstate(invalid="ignore", divide="ignore"):
+        shc = np.where(small, 1.0 + d2 / 6.0 * (1.0 + d2 / 20.0 * (1.0 + d2 / 42.0)),
+                       np.sinh(dl) / np.where(small, 1.0, dl))
+    ch = np.cosh(dl)
+    e = np.exp(m)
+    out = np.empty(A.shape, dtype=np.result_type(A.dtype, complex))
+    out[..., 0, 0] = e * (ch + shc * h)
+    out[..., 1, 1] = e * (ch - shc * h)
+    out[..., 0, 1] = e * shc * b
+    out[..., 1, 0] = e * shc * c
+    return out
 
 
 def expm_stack(A: np.ndarray) -> np.ndarray:
-    """exp of every matrix of a stack (..., n, n): scaling and squaring with the
-    degree-13 Pade approximant (Higham 2005), vectorized over the stack.
+    """exp of every matrix of a stack (..., n, n): scaling and squaring with Pade
+    approximants (Higham 2005), vectorized over the stack.
 
     scipy.linalg.expm accepts stacks but loops over them in Python (about 25 us per
-    4 x 4 matrix); this costs a few batched matrix products per stack. Each matrix is
-    scaled by its own 2^-s (1-norm below theta_13) and squared s times.
+    4 x 4 matrix); this costs a few batched matrix products per stack. When every
+    matrix's 1-norm is below theta_m of a lower degree m (3, 5, 7, 9) that approximant
+    is used for the whole stack (Higham's choice, made once per stack: the Magnus
+    steps of :mod:`phsdesign.plant.exact` have norms of order one); otherwise degree 13,
+    each matrix scaled by its own 2^-s (1-norm below theta_13) and squared s times.
     """
     A = np.asarray(A)
     shape = A.shape
     n = shape[-1]
     A = A.reshape(-1, n, n)
+    if A.shape[0] == 0:
+        return A.reshape(shape)
     norm = np.abs(A).sum(axis=-2).max(axis=-1)
+    top = float(norm.max())
+    ident = np.broadcast_to(np.eye(n, dtype=A.dtype), A.shape)
+    for m, (theta, c) in _PADE_LOW.items():
+        if top <= theta:
+            A2 = A @ A
+            P = [ident, A2]
+            for _ in range(2, m // 2 + 1):
+                P.append(P[-1] @ A2)
+            U = A @ sum(c[2 * j + 1] * P[j] for j in range(m // 2 + 1))
+            V = sum(c[2 * j] * P[j] for j in range(m // 2 + 1))
+            return np.linalg.solve(V - U, V + U).reshape(shape)
     with np.errstate(divide="ignore"):
         s = np.maximum(0, np.ceil(np.log2(np.maximum(norm, 1e-300) / _THETA13))).astype(int)
     A = A / (2.0 ** s)[:, None, None]
     b = _PADE13
-    ident = np.broadcast_to(np.eye(n, dtype=A.dtype), A.shape)
     A2 = A @ A
     A4 = A2 @ A2
     A6 = A4 @ A2

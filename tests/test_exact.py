@@ -372,3 +372,71 @@ def test_cli_exact_bad_input(args, key):
     r = runner.invoke(app, ["exact", str(ROOT / "configs" / "wave.yaml"), *args])
     assert r.exit_code == 2
     assert key in r.output
+
+
+# -------------------------------------------- the fast Magnus kernels (issue 22, item 3)
+def test_segment_exponentials_against_scipy():
+    """The closed-form 2 x 2 exponential and the degree-adaptive Pade stack against
+    scipy.linalg.expm, matrix by matrix, from tiny to large norms (and a defective
+    2 x 2 block, where the closed form's sinh(d)/d is at its limit)."""
+    import scipy.linalg as sla
+
+    from phsdesign.numerics import expm_2x2, expm_stack
+
+    rng = np.random.default_rng(3)
+    for scale in (1e-6, 1e-2, 0.5, 2.0, 8.0):
+        A = scale * (rng.standard_normal((60, 4, 4)) + 1j * rng.standard_normal((60, 4, 4)))
+        ref = np.array([sla.expm(a) for a in A])
+        err = np.abs(expm_stack(A) - ref).max(axis=(1, 2)) / np.abs(ref).max(axis=(1, 2))
+        assert err.max() < 1e-13 * max(1.0, scale)
+        B = A[:, :2, :2]
+        ref2 = np.array([sla.expm(b) for b in B])
+        err2 = np.abs(expm_2x2(B) - ref2).max(axis=(1, 2)) / np.abs(ref2).max(axis=(1, 2))
+        assert err2.max() < 1e-13 * max(1.0, scale)
+    J = np.array([[[2.0, 5.0], [0.0, 2.0]], [[1e-9, 1.0], [-1e-9, -1e-9]]], complex)
+    np.testing.assert_allclose(expm_2x2(J), [sla.expm(j) for j in J], rtol=1e-14,
+                               atol=1e-14)
+
+
+def test_product_tree_and_gram_schmidt_are_the_products_they_replace():
+    """The scaled product tree is the ordered product Phi_{B-1} ... Phi_0 (times
+    exp(logs)); the two-column Gram-Schmidt step spans the columns' space with
+    |det R| = sqrt(det(Y^H Y))."""
+    from phsdesign.plant.exact import _product_tree
+
+    rng = np.random.default_rng(4)
+    Phi = rng.standard_normal((5, 7, 2, 2)) + 1j * rng.standard_normal((5, 7, 2, 2))
+    P, logs = _product_tree(Phi)
+    ref = np.broadcast_to(np.eye(2, dtype=complex), (5, 2, 2)).copy()
+    for b in range(7):
+        ref = Phi[:, b] @ ref
+    np.testing.assert_allclose(np.exp(logs)[:, None, None] * P, ref, rtol=1e-13)
+    Y = rng.standard_normal((6, 4, 2)) + 1j * rng.standard_normal((6, 4, 2))
+    Q, ld = ExactPlant._qr_step(Y, np.zeros(6, complex))
+    np.testing.assert_allclose(np.conj(np.swapaxes(Q, 1, 2)) @ Q,
+                               np.broadcast_to(np.eye(2), (6, 2, 2)), atol=1e-14)
+    proj = Q @ (np.conj(np.swapaxes(Q, 1, 2)) @ Y)          # Y lies in span(Q)
+    np.testing.assert_allclose(proj, Y, rtol=1e-13, atol=1e-13)
+    gram = np.linalg.det(np.conj(np.swapaxes(Y, 1, 2)) @ Y).real
+    np.testing.assert_allclose(ld.real, 0.5 * np.log(gram), rtol=1e-13)
+
+
+def test_varying_damped_spectrum_against_a_fine_spectral_model():
+    """configs/general_string.yaml (tension 1 + z/2, viscous damping): the certified
+    exact spectrum (Magnus, Richardson, counts at each rectangle's own segments) against
+    an independent method, a spectral Galerkin model of 160 states, whose low
+    eigenvalues converge exponentially (160 and 240 states agree to 7e-15)."""
+    cfg = C.load_config(ROOT / "configs" / "general_string.yaml",
+                        ["plant.discretization=spectral", "plant.n_c=160"])
+    zs = PS.plant_spectrum(exact_plant(cfg), 40.0)
+    assert zs.certified and sum(zs.found) == sum(c.count for c in zs.counts)
+    ev = np.linalg.eigvals(C.build_plant(cfg).A)
+    ev = ev[(ev.imag > 0) & (ev.imag <= 40.0)]
+    ev = ev[np.argsort(ev.imag)]
+    assert zs.roots.size == ev.size
+    order = np.argsort(zs.roots.imag)
+    r, est = zs.roots[order], zs.error_estimate[order]
+    # the exact roots' own error estimates (Richardson on K and 2K Magnus segments)
+    # bound their distance to the converged spectral ones, and are small
+    assert np.all(np.abs(r - ev) <= est + 1e-12 * np.abs(ev))
+    assert np.all(est <= 1e-7 * np.abs(ev))

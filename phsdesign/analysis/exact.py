@@ -80,18 +80,63 @@ def weyl_count(pde, band: float) -> float:
                      for q, p in pde.pairs))
 
 
-def check_band(band: float, w_design: float, key: str, force: bool = False, pde=None):
-    """Refuse a band whose certified spectra would take too long (limits.check). The
-    work grows with the number of roots: with the plant's ``pde`` it is estimated from
-    Weyl's count of its modes in the band (open and closed loop), else from the band
-    relative to the default (measured: design 1's default band, 181 open-loop and 221
-    closed-loop roots, takes 4.4 s)."""
-    from .. import limits
+#: Varying coefficients: seconds per Magnus step (one point, one segment: its
+#: exponential, product and re-orthonormalization), by the size n of M; measured with
+#: ``ExactPlant.work`` (2.0e-6 s on the general string, 1.3e-5 s on a tapered beam).
+#: Other sizes scale as n^3 from n = 4.
+SECONDS_PER_STEP = {2: 2.2e-6, 4: 1.4e-5}
+#: Magnus steps of one certified spectrum: K (the segments at the band's top) times
+#: STEPS_PER_ROOT per root plus STEPS_MIN (the counts' minimum samples), measured 200-300
+#: per root on the general string (bands 100-500 rad/s) and 6e5 at 15 roots, K = 49, on
+#: the tapered beam.
+STEPS_PER_ROOT = 300
+STEPS_MIN = 5000
+#: Magnus steps of the frequency response per point and per segment it needs (the
+#: Richardson levels K, 2K, 4K, ...): measured 15 (general string) to 30 (tapered beam).
+FREQUENCY_STEPS = 25
 
-    secs = (5.0 * band / (BAND_FACTOR * w_design) if pde is None
-            else 1.0 + SECONDS_PER_ROOT * 2.0 * weyl_count(pde, band))
-    limits.check(limits.Estimate(f"the exact spectra up to {band:.3g} rad/s", 200e6, secs),
-                 key, force)
+
+def estimate_seconds(P, band: float, omega=None, line: float = 0.05,
+                     closed_loop: bool = False) -> dict:
+    """Time of ``exact``'s PDE computations from the model of the work they do.
+
+    Constant coefficients: Weyl's count of the roots (measured: design 1's default band,
+    181 open-loop and 221 closed-loop roots, 4.4 s). Varying coefficients: the Magnus
+    steps of the spectra (K segments at the band's top, :data:`STEPS_PER_ROOT` per
+    root, :data:`STEPS_MIN`) and of the frequency response (each point's segments times
+    :data:`FREQUENCY_STEPS`), times :data:`SECONDS_PER_STEP`. Returns seconds and, for
+    varying coefficients, the predicted steps (``exact`` reports the steps it did).
+    """
+    roots = weyl_count(P.pde, band)
+    loops = 2.0 if closed_loop else 1.0
+    if P.constant:
+        return {"seconds": 1.0 + SECONDS_PER_ROOT * 2.0 * roots, "steps": None}
+    K = P.base_segments(np.array([1j * band, -0.01 * band + 1j * band]))
+    steps = loops * K * (STEPS_PER_ROOT * roots + STEPS_MIN)
+    if omega is not None:
+        w = np.asarray(omega, float)
+        # the segments of a thinned set of points, scaled to all of them
+        idx = np.unique(np.linspace(0, w.size - 1, min(w.size, 200)).round().astype(int))
+        steps += FREQUENCY_STEPS * float(P.segments_each(w[idx] * (1j + line)).mean()) * w.size
+    per = SECONDS_PER_STEP.get(P.n, SECONDS_PER_STEP[4] * (P.n / 4.0) ** 3)
+    return {"seconds": 1.0 + per * steps, "steps": float(steps)}
+
+
+def check_band(band: float, w_design: float, key: str, force: bool = False, pde=None,
+               plant=None, omega=None, closed_loop: bool = True):
+    """Refuse a band whose certified spectra would take too long (limits.check), by
+    :func:`estimate_seconds` on the exact ``plant`` (or on the ``pde``'s), else from the
+    band relative to the default. Returns the estimate."""
+    from .. import limits
+    from ..plant.exact import ExactPlant
+
+    if plant is None and pde is not None:
+        plant = ExactPlant(pde)
+    est = ({"seconds": 5.0 * band / (BAND_FACTOR * w_design), "steps": None}
+           if plant is None else estimate_seconds(plant, band, omega, closed_loop=closed_loop))
+    limits.check(limits.Estimate(f"the exact spectra up to {band:.3g} rad/s", 200e6,
+                                 est["seconds"]), key, force)
+    return est
 
 
 def parse_omega(text: str) -> np.ndarray:
@@ -205,6 +250,8 @@ class ExactResult:
     controller_pr: np.ndarray | None = None
     design_loop: dict | None = None
     timings: dict = field(default_factory=dict)
+    #: the estimate made before the work and the work done (:func:`estimate_seconds`)
+    work: dict = field(default_factory=dict)
 
     @property
     def certified(self) -> bool:
@@ -260,7 +307,8 @@ class ExactResult:
                "validity_range": self.validity,
                "validity_table": [{"tolerance": tl, "range": validity_range(
                    self.omega, self.error, tl)} for tl in VALIDITY_TABLE],
-               "lowest_frequency_error": float(self.error[0])}
+               "lowest_frequency_error": float(self.error[0]),
+               "estimate": dict(self.work)}
         if self.lossless:
             out["eigenfrequencies"] = ol.imag.tolist()
         else:
@@ -342,10 +390,12 @@ def exact(target, config=None, overrides=(), omega=None, band: float | None = No
         band = BAND_FACTOR * w_design
     if not (np.isfinite(band) and band > 0):
         raise ConfigError("--band", "a positive frequency [rad/s]", repr(band))
-    check_band(band, w_design, "--band", force, P.pde)
     if omega is None:  # a decade below the lowest mode up to the band
         omega = np.geomspace(0.1 * float(w_model.min()), band, 2000)
     omega = np.asarray(omega, float)
+    estimate = check_band(band, w_design, "--band", force, plant=P, omega=omega,
+                          closed_loop=ctrl is not None)
+    P.work[0] = 0
     for sing in P.singularities():
         if abs(sing) < 2 * band:
             raise ConfigError("plant.damping", "Kelvin-Voigt times tau with 1/tau above "
@@ -420,7 +470,11 @@ def exact(target, config=None, overrides=(), omega=None, band: float | None = No
         port_check=port, port_curve=port_curve, design_w_max=w_design, open_loop=ol,
         convergence=conv,
         controller=ctrl, closed_loop=cl, decay=decay, refined=ref,
-        closed_convergence=conv_cl, controller_pr=pr, design_loop=dl, timings=t)
+        closed_convergence=conv_cl, controller_pr=pr, design_loop=dl, timings=t,
+        work={"estimated_seconds": estimate["seconds"],
+              "magnus_steps_estimated": estimate["steps"],
+              "magnus_steps": None if P.constant else int(P.work[0]),
+              "seconds": float(sum(v for k, v in t.items() if k != "setup"))})
 
 
 #: Closed-loop poles compared between the design loop and the PDE loop.

@@ -144,9 +144,14 @@ def deflated_search(logf, rect, known, w_max, k: int = 9):
 
 
 def certify(logf, roots, w_max, rate=None, reseed=True, re_lo=None, re_hi=None,
-            rounds: int = 3):
+            rounds: int = 3, logf_for=None):
     """Counts on rectangles along the band; where a count exceeds the roots found, a
-    deflated Muller search (:func:`deflated_search`) looks for the missing ones."""
+    deflated Muller search (:func:`deflated_search`) looks for the missing ones.
+
+    ``logf_for(rect)``, when given, is the function counted on that rectangle (varying
+    coefficients: the Magnus product with the segments its highest frequency needs,
+    not those of the top of the band; an entire function of s like the other, within
+    the Magnus error of it, and the rectangles' edges keep clear of the roots)."""
     roots = np.asarray(roots, complex)
     band = roots[(roots.imag >= 0) & (roots.imag <= w_max)]
     scale = max(w_max, 1.0)
@@ -159,7 +164,8 @@ def certify(logf, roots, w_max, rate=None, reseed=True, re_lo=None, re_hi=None,
     for _ in range(rounds + 1):
         band = roots[(roots.imag >= 0) & (roots.imag <= w_max)]
         rects, eta = _rectangles(band, w_max, re_lo, re_hi)
-        counts = [Z.argument_count(logf, r, rate=rate) for r in rects]
+        counts = [Z.argument_count(logf if logf_for is None else logf_for(r), r, rate=rate)
+                  for r in rects]
         found = [_found_in(roots, r, eta) for r in rects]
         short = [r for r, c, f in zip(rects, counts, found, strict=True)
                  if c.certified and c.count > f]
@@ -233,8 +239,15 @@ def plant_spectrum(P: ExactPlant, w_max: float, seeds=None, steps: int = 8) -> Z
         est = roundoff(lambda s: P2.log_char(s), roots)
     else:
         K = P.base_segments(np.array([1j * w_max, -0.01 * w_max + 1j * w_max]))
-        r1, *_ = _plant_roots(P, w_max, K, seeds, steps)
+        # the roots at K only serve the extrapolation: the count is made once, at 2K
+        r1, *_ = _plant_roots(P, w_max, K, seeds, steps, count=False)
         r2, counts, found, method = _plant_roots(P, w_max, 2 * K, r1, steps)
+        # a root the count added at 2K gets its K partner from itself
+        near = np.array([np.abs(r1 - z).min() if r1.size else np.inf for z in r2])
+        lone = r2[near > 1e-6 * np.maximum(np.abs(r2), 1.0)]
+        if lone.size:
+            extra = _refine(lambda s: P.log_char(s, K), lone, 1.1 * w_max)
+            r1 = np.concatenate([r1, extra])
         r1m = np.array([r1[np.argmin(np.abs(r1 - z))] if r1.size else np.nan for z in r2])
         roots = (RICHARDSON * r2 - r1m) / (RICHARDSON - 1.0)
         est = np.abs(r2 - r1m) / (RICHARDSON - 1.0)
@@ -242,7 +255,9 @@ def plant_spectrum(P: ExactPlant, w_max: float, seeds=None, steps: int = 8) -> Z
     return ZeroSet(roots, counts, found, w_max, method, est, time.perf_counter() - t0)
 
 
-def _plant_roots(P, w_max, segments, seeds, steps):
+def _plant_roots(P, w_max, segments, seeds, steps, count: bool = True):
+    """Roots with Im in [0, w_max] at ``segments`` (None: constant coefficients); with
+    ``count``, certified by :func:`certify` (which may add roots)."""
     def logf(s):
         return P.log_char(s, segments)
 
@@ -271,9 +286,29 @@ def _plant_roots(P, w_max, segments, seeds, steps):
             roots = _refine(logf, np.asarray(seeds, complex), 1.1 * w_max)
         re_lo = re_hi = None
 
-    roots, counts, found = certify(logf, roots, w_max, rate=rate,
-                                   re_lo=re_lo, re_hi=re_hi)
+    if not count:
+        return roots, None, None, method
+    roots, counts, found = certify(logf, roots, w_max, rate=rate, re_lo=re_lo, re_hi=re_hi,
+                                   logf_for=_segments_for(P, w_max, segments,
+                                                          lambda K: (lambda s: P.log_char(s, K))))
     return roots, counts, found, method
+
+
+def _segments_for(P: ExactPlant, w_max: float, segments, make):
+    """For :func:`certify`'s ``logf_for``: ``make(K)`` with the Magnus segments of a
+    rectangle, ``segments`` scaled by the segments its top edge needs over those of the
+    band's top (never more than ``segments``); None for constant coefficients."""
+    if segments is None or P.constant:
+        return None
+    top = P.base_segments(np.array([1j * w_max, -0.01 * w_max + 1j * w_max]))
+
+    def logf_for(rect):
+        x0, x1, _, y1 = rect
+        need = P.base_segments(np.array([x0 + 1j * y1, x1 + 1j * y1]))
+        K = int(min(segments, max(1, np.ceil(segments * need / top))))
+        return make(K)
+
+    return logf_for
 
 
 def _discrete_seeds(P: ExactPlant, w_max: float):
@@ -333,7 +368,8 @@ def closed_loop_poles(P: ExactPlant, ctrl: Controller, w_max: float, seeds=(),
     sd = np.concatenate(sd)
     sd = sd[(sd.imag >= -1e-9 * np.abs(sd)) & (sd.imag <= 1.1 * w_max)]
     roots = _refine(logf, sd, w_max)
-    roots, counts, found = certify(logf, roots, w_max, rate=rate)
+    roots, counts, found = certify(logf, roots, w_max, rate=rate, logf_for=_segments_for(
+        P, w_max, seg, lambda K: (lambda s: P.log_char_closed(s, fr, lam_c, K))))
     method = "Muller from refined closed loops, exact open-loop roots and controller poles"
     P2 = P.with_split(2)
     est = roundoff(lambda s: P2.log_char_closed(s, fr, lam_c, None if seg is None else 2 * seg),

@@ -163,14 +163,27 @@ def _edge_samples(za, zb, rate, n0: int, pre: int = 2001) -> np.ndarray:
     return np.unique(np.concatenate([t, np.linspace(0.0, 1.0, n0 + 1)]))
 
 
-def _winding(logf, rect, rate, n0, max_samples):
+def _winding(logf, rect, rate, n0, max_samples, previous=None):
+    """Winding number along the boundary of ``rect`` with adaptive samples; returns
+    (winding, samples, resolved, edges) with ``edges`` the (t, log f) of each edge.
+    ``previous``: the edges of an earlier pass, refined here by every midpoint (only the
+    midpoints are evaluated)."""
     x0, x1, y0, y1 = (float(v) for v in rect)
     corners = [complex(x0, y0), complex(x1, y0), complex(x1, y1), complex(x0, y1)]
-    total, nsamp, ok = 0.0, 0, True
+    total, nsamp, ok, edges = 0.0, 0, True, []
     for k in range(4):
         za, zb = corners[k], corners[(k + 1) % 4]
-        t = _edge_samples(za, zb, rate, n0)
-        lf = logf(za + (zb - za) * t)
+        if previous is None:
+            t = _edge_samples(za, zb, rate, n0)
+            lf = logf(za + (zb - za) * t)
+        else:
+            tp, lp = previous[k]
+            tm = 0.5 * (tp[1:] + tp[:-1])
+            lm = logf(za + (zb - za) * tm)
+            t = np.empty(2 * tp.size - 1)
+            lf = np.empty(2 * tp.size - 1, complex)
+            t[0::2], t[1::2] = tp, tm
+            lf[0::2], lf[1::2] = lp, lm
         for _ in range(60):
             dphi = _wrap(np.diff(lf.imag))
             dmag = np.abs(np.diff(lf.real))
@@ -187,7 +200,8 @@ def _winding(logf, rect, rate, n0, max_samples):
                    and np.all(np.abs(np.diff(lf.real)) <= 1.0))
         total += float(dphi.sum())
         nsamp += t.size
-    return total / (2 * np.pi), nsamp, ok
+        edges.append((t, lf))
+    return total / (2 * np.pi), nsamp, ok, edges
 
 
 def argument_count(logf, rect, rate=None, n0: int = 64,
@@ -197,14 +211,14 @@ def argument_count(logf, rect, rate=None, n0: int = 64,
 
     ``rate(z)``, when given, bounds |d log f / dz| and sets the first samples (an
     unwrapped phase cannot then skip a turn between them; :func:`_edge_samples`). The
-    count is computed twice, the second time from twice as many first samples, and is
-    resolved only when both agree.
+    count is computed twice: the second time on the first pass's samples with every
+    midpoint added (so every step is halved; only the midpoints are evaluated), refined
+    again where needed; it is resolved only when both agree.
     """
-    w1, n1, ok1 = _winding(logf, rect, rate, n0, max_samples)
-    w2, n2, ok2 = _winding(logf, rect, None if rate is None else (lambda z: 2 * rate(z)),
-                           2 * n0, max_samples)
+    w1, _, ok1, edges = _winding(logf, rect, rate, n0, max_samples)
+    w2, n2, ok2, _ = _winding(logf, rect, rate, n0, max_samples, previous=edges)
     ok = ok1 and ok2 and abs(w1 - w2) < INTEGER_TOL
-    return Count(rect=tuple(float(v) for v in rect), winding=w2, samples=n1 + n2,
+    return Count(rect=tuple(float(v) for v in rect), winding=w2, samples=n2,
                  resolved=ok)
 
 

@@ -60,6 +60,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import ConfigError
+from ..numerics import expm_2x2
 from ..numerics import expm_stack as expm
 from .models import PortHamiltonianPDE
 
@@ -133,6 +134,10 @@ class ExactPlant:
         self.segments = int(segments or 16)
         self.taus = tau.max(axis=0)
         self.lossless = not (np.any(tau) or np.any(c) or np.any(pde.G0))
+        #: Segment steps done (points x segments), shared with the scaled() and
+        #: with_split() copies: the work that :func:`phsdesign.analysis.exact.
+        #: estimate_seconds` predicts, reported beside it.
+        self.work = [0]
 
     # -------------------------------------------------------------- coefficients
     def _coefficients(self, zeta):
@@ -211,16 +216,19 @@ class ExactPlant:
         k = s.size
         X = np.broadcast_to(self.S.astype(complex), (k, self.n, self.ns)).copy()
         logdet = np.zeros(k, complex)
+        bal = self._balance(s)
         if self.constant:
             Ms = self.M(s, [0.5 * (self.a + self.b)])[:, 0]
             K = self._segment_count(Ms) * self.split
-            Phi = expm(Ms * (self.length / K)[:, None, None])
+            self.work[0] += int(K.sum())
+            Phi = expm(Ms * bal * (self.length / K)[:, None, None])
             for j in range(int(K.max())):
                 act = j < K
-                Y = Phi[act] @ X[act] if not act.all() else Phi @ X
+                Y = _apply(Phi[act], X[act]) if not act.all() else _apply(Phi, X)
                 X[act], logdet[act] = self._qr_step(Y, logdet[act])
-            return Propagation(X, logdet)
+            return self._unbalance(X, logdet)
         K0 = int(segments) if segments else self.base_segments(s)
+        self.work[0] += k * K0
         h = self.length / K0
         g = np.sqrt(3.0) / 6.0
         # the coefficients at every Gauss point at once, then the fourth-order Magnus
@@ -233,13 +241,47 @@ class ExactPlant:
         for j0 in range(0, K0, block):
             j1 = min(K0, j0 + block)
             sl = slice(2 * j0, 2 * j1)
-            A = self._M_from(s, lin[sl], tau[sl], c[sl])        # (k, 2B, n, n)
+            A = self._M_from(s, lin[sl], tau[sl], c[sl]) * bal  # (k, 2B, n, n)
             A1, A2 = A[:, 0::2], A[:, 1::2]
-            Om = 0.5 * h * (A1 + A2) + (np.sqrt(3.0) / 12.0) * h * h * (A2 @ A1 - A1 @ A2)
-            Phi = expm(Om)
+            Om = 0.5 * h * (A1 + A2) + (np.sqrt(3.0) / 12.0) * h * h * (
+                _apply(A2, A1) - _apply(A1, A2))
+            Phi = expm_2x2(Om) if self.n == 2 else expm(Om)
+            if self.ns == 1:
+                # one column: no subspace to keep independent, so the block's product
+                # is formed first (a scaled product tree) and applied once
+                Pb, logs = _product_tree(Phi)
+                X, logdet = self._qr_step(_apply(Pb, X), logdet + logs)
+                continue
+            Phi = np.ascontiguousarray(Phi.transpose(1, 0, 2, 3))  # (segment, k, n, n)
             for b in range(j1 - j0):
-                X, logdet = self._qr_step(Phi[:, b] @ X, logdet)
-        return Propagation(X, logdet)
+                X, logdet = self._qr_step(_apply(Phi[b], X), logdet)
+        return self._unbalance(X, logdet)
+
+    def _balance(self, s) -> np.ndarray:
+        """d_j / d_i of a diagonal similarity D (powers of 2: exact) that balances M at
+        the call's largest |s| (LAPACK's balancing of |M| at the domain's middle): the
+        beam's M h has a 1-norm of 180 at a spectral radius of 1 (units), which cost
+        its exponentials 6 squarings. The steps then propagate e~ = D^-1 e
+        (:meth:`_unbalance` goes back); the same in exact arithmetic."""
+        import scipy.linalg as sla
+
+        top = s[np.argmax(np.abs(s))] if s.size else 1j
+        Mt = np.abs(self.M(np.array([top]), [0.5 * (self.a + self.b)])[0, 0])
+        if not np.all(np.isfinite(Mt)):
+            self._d = np.ones(self.n)
+        else:
+            self._d = np.asarray(sla.matrix_balance(Mt + 1e-300 * np.eye(self.n),
+                                                    permute=False, separate=True)[1][0],
+                                 float)
+        return self._d[None, :] / self._d[:, None]
+
+    def _unbalance(self, X, logdet) -> Propagation:
+        """Back from e~ = D^-1 e: the propagated basis of D^-1 Phi S diag(d_strains) is
+        X~ prod R; so Phi S = (D X~) prod R / diag(d_strains): rows scaled by d, and
+        sum log d over the strains taken off the log-determinant."""
+        d = self._d
+        return Propagation(X * d[None, :, None],
+                           logdet - float(np.log(d[self.strains]).sum()))
 
     def base_segments(self, s) -> int:
         """Varying coefficients: the segments of the Magnus method at the points ``s``:
@@ -261,6 +303,23 @@ class ExactPlant:
 
     @staticmethod
     def _qr_step(Y, logdet):
+        """Y = Q R with orthonormal Q; logdet + log det R. One or two columns (every
+        shipped model) by Gram-Schmidt with a second projection ("twice is enough"),
+        elementwise over the stack; more by LAPACK's QR. det R's phase depends on the
+        factorization's convention, not chi = det(R_b X_K) prod det R_k."""
+        ns = Y.shape[-1]
+        if ns == 1:
+            r = np.sqrt((Y.real ** 2 + Y.imag ** 2).sum(axis=(1, 2)))
+            return Y / r[:, None, None], logdet + np.log(r)
+        if ns == 2:
+            y1, y2 = Y[..., 0], Y[..., 1]
+            r1 = np.sqrt((y1.real ** 2 + y1.imag ** 2).sum(axis=-1))
+            q1 = y1 / r1[:, None]
+            for _ in range(2):
+                y2 = y2 - q1 * np.einsum("ki,ki->k", q1.conj(), y2)[:, None]
+            r2 = np.sqrt((y2.real ** 2 + y2.imag ** 2).sum(axis=-1))
+            Q = np.stack([q1, y2 / r2[:, None]], axis=-1)
+            return Q, logdet + np.log(r1) + np.log(r2)
         Q, R = np.linalg.qr(Y)
         d = np.diagonal(R, axis1=-2, axis2=-1)
         return Q, logdet + np.log(d).sum(axis=-1)
@@ -358,6 +417,39 @@ class ExactPlant:
         if len(lam_c):
             out = out + np.log(s[:, None] - np.asarray(lam_c)[None, :]).sum(axis=1)
         return out
+
+
+def _product_tree(Phi: np.ndarray):
+    """(P, logs) with Phi[:, B-1] ... Phi[:, 1] Phi[:, 0] = exp(logs) P for a stack
+    (k, B, n, n) of segment matrices: pairwise products level by level (log2 B
+    vectorized steps instead of B), each product divided by its largest entry (logs
+    collects the logarithms, so nothing overflows). Applied to one vector, this is as
+    accurate as the segment-by-segment recursion: both are bounded by eps times the
+    product of the norms, and a positive scaling rounds nothing that matters."""
+    P = Phi
+    logs = np.zeros(P.shape[0])
+    while P.shape[1] > 1:
+        m = P.shape[1] // 2
+        Q = _apply(P[:, 1:2 * m:2], P[:, 0:2 * m:2])      # later times earlier
+        sc = np.abs(Q).max(axis=(-2, -1))
+        sc = np.where(sc > 0, sc, 1.0)
+        Q = Q / sc[..., None, None]
+        logs = logs + np.log(sc).sum(axis=1)
+        P = Q if P.shape[1] == 2 * m else np.concatenate([Q, P[:, 2 * m:]], axis=1)
+    return P[:, 0], logs
+
+
+def _apply(P: np.ndarray, X: np.ndarray) -> np.ndarray:
+    """P @ X for stacks of small matrices (..., n, n) @ (..., n, m). For n <= 2 as n
+    broadcast products (5x faster than numpy's batched matmul at 1000 matrices);
+    otherwise matmul, which wins from n = 4."""
+    n = P.shape[-1]
+    if n > 2:
+        return P @ X
+    Y = P[..., :, 0, None] * X[..., None, 0, :]
+    for j in range(1, n):
+        Y = Y + P[..., :, j, None] * X[..., None, j, :]
+    return Y
 
 
 def exact_plant(cfg: dict, segments: int | None = None) -> ExactPlant:

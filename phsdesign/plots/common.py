@@ -111,6 +111,29 @@ def _plain_labels(axis):
     axis.set_major_formatter(FuncFormatter(fmt))
 
 
+_SUP = str.maketrans("-0123456789", "\u207b\u2070\u00b9\u00b2\u00b3\u2074\u2075\u2076"
+                                    "\u2077\u2078\u2079")
+
+
+def log_labels(*axes):
+    """Decade labels of log axes as plain text, "10\u00b3" (Unicode superscripts): the
+    default labels are mathtext, whose parser costs about 1 s the first time in a
+    process. Non-decade ticks stay unlabelled, as by default."""
+    from matplotlib.ticker import FuncFormatter
+
+    def fmt(v, _):
+        if v <= 0:
+            return ""
+        k = np.log10(v)
+        if abs(k - round(k)) > 1e-9:
+            return ""
+        return "10" + str(round(k)).translate(_SUP)
+
+    for axis in axes:
+        axis.set_major_formatter(FuncFormatter(fmt))
+        axis.set_minor_formatter(FuncFormatter(lambda v, _: ""))
+
+
 def _length_unit(*arrays):
     """(factor, unit) for displacements: mm below 0.1 m (the beam's tip moves by a few
     mm), m above (the string of configs/wave.yaml moves by about 1 m)."""

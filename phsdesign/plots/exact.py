@@ -5,12 +5,15 @@ from __future__ import annotations
 import numpy as np
 from matplotlib.figure import Figure
 
+from .common import fixed_margins, log_labels
+
 
 def frequency_response(res) -> Figure:
     """|G(s)| (largest singular value) of the exact plant and of the design model along
     s = w (j + zeta_line), and their relative error with the tolerance and the range of
     validity."""
-    fig = Figure(figsize=(8.4, 6.6), layout="constrained")
+    fig = Figure(figsize=(8.4, 6.6))
+    fixed_margins(fig, left=0.85, hgap=0.12, nrow=2)
     ax, ax2 = fig.subplots(2, 1, sharex=True, height_ratios=[3, 2])
     w = res.omega
     ge = np.linalg.norm(res.G_exact, 2, axis=(1, 2))
@@ -20,7 +23,7 @@ def frequency_response(res) -> Figure:
               label=f"design model (n_c = {res.config['plant']['n_c']})")
     ax.axvline(res.design_w_max, color="0.4", ls=":", lw=1,
                label=f"design model's largest frequency {res.design_w_max:.3g} rad/s")
-    ax.set_ylabel(r"$\|G(s)\|_2$")
+    ax.set_ylabel("\u2016G(s)\u2016\u2082")
     ax.set_title(f"{res.name}: transfer matrix along s = w (j + {res.line:g}), "
                  f"{res.G_exact.shape[1]} port(s)", fontsize=10)
     ax.grid(True, which="major", alpha=0.3)
@@ -35,8 +38,9 @@ def frequency_response(res) -> Figure:
     if res.validity is not None:
         ax2.axvspan(*res.validity, color="tab:green", alpha=0.12, lw=0,
                     label=f"valid: {res.validity[0]:.3g} .. {res.validity[1]:.3g} rad/s")
-    ax2.set_xlabel(r"$\omega$ [rad/s]")
+    ax2.set_xlabel("\u03c9 [rad/s]")
     ax2.set_ylabel("relative error")
+    log_labels(ax.yaxis, ax2.xaxis, ax2.yaxis)
     ax2.grid(True, which="major", alpha=0.3)
     ax2.legend(fontsize=8, loc="upper left")
     return fig
@@ -46,7 +50,8 @@ def spectrum_convergence(res) -> Figure:
     """Relative error of the discretized eigenvalues against the exact ones, against h,
     with a slope-2 reference."""
     conv = res.convergence
-    fig = Figure(figsize=(7.2, 4.8), layout="constrained")
+    fig = Figure(figsize=(7.2, 4.8))
+    fixed_margins(fig, left=0.85)
     ax = fig.add_subplot()
     h = np.array([r["h"] for r in conv["rows"]])
     E = np.array([r["relative_error"] for r in conv["rows"]])
@@ -65,6 +70,7 @@ def spectrum_convergence(res) -> Figure:
                  + (f", observed order {order:.2f}" if order is not None else ""), fontsize=10)
     ax.grid(True, which="both", alpha=0.3)
     ax.legend(fontsize=8)
+    log_labels(ax.xaxis, ax.yaxis)
     return fig
 
 
@@ -72,7 +78,8 @@ def closed_loop_pde_poles(res) -> Figure:
     """|Re lambda| against Im lambda: the closed-loop PDE poles, the refined
     discretizations' closed-loop eigenvalues, the fitted decay law, and each refined
     loop's abscissa at the frequency where it is attained."""
-    fig = Figure(figsize=(8.8, 5.6), layout="constrained")
+    fig = Figure(figsize=(8.8, 5.6))
+    fixed_margins(fig, left=0.85)
     ax = fig.add_subplot()
     cl = res.closed_loop
     band = cl.w_max
@@ -93,8 +100,8 @@ def closed_loop_pde_poles(res) -> Figure:
     if d is not None:
         w = np.geomspace(d["w_range"][0], d["w_range"][1], 50)
         ax.loglog(w, d["c"] * w ** (-d["p"]), "g-", lw=1.4,
-                  label=(rf"decay law $|$Re$\lambda| \approx$ {d['c']:.3g} "
-                         rf"$\omega^{{-{d['p']:.2f}}}$ (envelope)"))
+                  label=(f"decay law |Re \u03bb| \u2248 {d['c']:.3g} "
+                         f"\u03c9^-{d['p']:.2f} (envelope)"))
         if "envelope_points" in d:
             e = np.array(d["envelope_points"])
             ax.scatter(e[:, 0], e[:, 1], s=40, marker="s", facecolors="none",
@@ -103,8 +110,9 @@ def closed_loop_pde_poles(res) -> Figure:
                label=f"design model's largest frequency {res.design_w_max:.3g} rad/s")
     ax.set_xscale("log")
     ax.set_yscale("log")
-    ax.set_xlabel(r"Im $\lambda$ [rad/s]")
-    ax.set_ylabel(r"$-$Re $\lambda$ [1/s]  (damping)")
+    ax.set_xlabel("Im \u03bb [rad/s]")
+    ax.set_ylabel("\u2212Re \u03bb [1/s]  (damping)")
+    log_labels(ax.xaxis, ax.yaxis)
     ax.set_title(f"{res.name}: closed-loop poles of the PDE with the controller "
                  f"(circled: the refined loops' abscissae)", fontsize=10)
     ax.grid(True, which="major", alpha=0.3)
@@ -115,7 +123,8 @@ def closed_loop_pde_poles(res) -> Figure:
 def controller_passivity(res) -> Figure:
     """lambda_min(G_c + G_c^H)(jw) of the controller (symlog) and, for a lossless plant,
     the exact plant's |G + G^H| / |G| level."""
-    fig = Figure(figsize=(8.0, 4.6), layout="constrained")
+    fig = Figure(figsize=(8.0, 4.6))
+    fixed_margins(fig, left=0.85)
     ax = fig.add_subplot()
     w = res.omega
     v = res.controller_pr
@@ -123,14 +132,19 @@ def controller_passivity(res) -> Figure:
     lt = max(float(np.abs(allv[allv != 0]).min()) if np.any(allv != 0) else 1e-12, 1e-300)
     lt = 10.0 ** np.floor(np.log10(lt))
     ax.semilogx(w, v, color="tab:green", lw=1.2,
-                label=r"controller: $\lambda_{min}(G_c(j\omega) + G_c(j\omega)^H)$")
+                label="controller: \u03bb_min(G_c(j\u03c9) + G_c(j\u03c9)\u1d34)")
     ax.set_yscale("symlog", linthresh=lt)
     ax.axhline(0.0, color="k", lw=0.8)
     if res.port_curve is not None:
         ax.semilogx(w, res.port_curve, color="0.45", lw=0.9,
-                    label=r"exact plant: $\|G + G^H\| / \|G\|$ (lossless: 0; round-off)")
-    ax.set_xlabel(r"$\omega$ [rad/s]")
+                    label="exact plant: \u2016G + G\u1d34\u2016 / \u2016G\u2016 (lossless: 0; "
+                          "round-off)")
+    ax.set_xlabel("\u03c9 [rad/s]")
     ax.set_ylabel("(symlog)")
+    log_labels(ax.xaxis)
+    from .common import _plain_labels
+
+    _plain_labels(ax.yaxis)
     ax.set_title(f"{res.name}: frequency-domain passivity", fontsize=10)
     ax.grid(True, which="major", alpha=0.3)
     ax.legend(fontsize=8)

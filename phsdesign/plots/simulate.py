@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 from matplotlib.figure import Figure
 
-from .common import _length_unit, _thin, fixed_margins
+from .common import _length_unit, _thin, fixed_margins, log_labels
 
 _SUB = str.maketrans("0123456789", "\u2080\u2081\u2082\u2083\u2084\u2085\u2086\u2087\u2088\u2089")
 
@@ -115,6 +115,7 @@ def observer_error(sims) -> Figure:
     axl.set_ylabel(f"envelope of |w \u2212 \u0175| [{unit}]")
     top = max(np.abs(s.plant.observer_error[0]).max() for s in sims) * scale
     axl.set_ylim(top * 1e-10, top * 30)
+    log_labels(axl.yaxis)
     axl.set_xlabel("t [s]")
     axl.set_xlim(sims[0].t[0], sims[0].t[-1])
     ax.legend(fontsize=7, loc="upper right")
@@ -163,6 +164,7 @@ def error_norm(sim) -> Figure:
         ax.semilogy(*_thin(sim.t, en[j] + 1e-300), color=f"C{j}", lw=0.9, label=f"x(0): {lab}")
     _mark_steps(ax, sim)
     ax.set_ylim(bottom=max(en.max() * 1e-14, 1e-300))
+    log_labels(ax.yaxis)
     ax.set_xlabel("t [s]")
     ax.set_ylabel("\u2016x(t) \u2212 x\u0302(t)\u2016\u2082")
     ax.set_xlim(sim.t[0], sim.t[-1])
@@ -198,6 +200,7 @@ def energies(sim) -> Figure:
         ax.set_title(f"controller on {what} (n = {lr.plant_n})", fontsize=10)
     top = max(lr.energy.max() for lr, _ in loops)
     axs[0].set_ylim(top * 1e-8, top * 30)
+    log_labels(*(a.yaxis for a in axs))
     axs[0].set_ylabel("energy [J]")
     handles = [Line2D([], [], color="k", lw=0.9, label="plant \u00bd x\u1d40Qx")]
     if sim.observer:
