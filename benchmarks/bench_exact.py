@@ -113,8 +113,8 @@ def _estimates() -> str:
 
     rows = ["| plant | band [rad/s] | estimated [s] | measured [s] | ratio | Magnus steps "
             "estimated | done |", "|---|---:|---:|---:|---:|---:|---:|"]
-    cases = [("general_string.yaml", [], None), ("beam.yaml, tapered", TAPERED, 1e6),
-             ("beam.yaml, tapered", TAPERED, None)]
+    # the tapered beam's default band (3.2e6 rad/s) takes about 400 s here: a lower one
+    cases = [("general_string.yaml", [], None), ("beam.yaml, tapered", TAPERED, 1e6)]
     for name, over, band in cases:
         cfg = phsdesign.load_config(ROOT / "configs" / name.split(",")[0], over)
         t0 = time.perf_counter()
