@@ -413,7 +413,10 @@ def exact(target, config=None, overrides=(), omega=None, band: float | None = No
         err = np.linalg.norm(Gm - Ge, 2, axis=(1, 2)) / nrm
         port = port_curve = None
         if P.lossless:
-            Gj, _ = P.transfer(1j * omega)
+            # the port check tests structure (signs and pairing of the ports), not the
+            # truncation: the Magnus exponentials of a lossless plant on the axis stay
+            # in its group at any step, so the response's own tolerance serves
+            Gj, _ = P.transfer(1j * omega, rtol=1e-8)
             H = Gj + np.conj(np.swapaxes(Gj, 1, 2))
             port_curve = (np.linalg.norm(H, 2, axis=(1, 2))
                           / np.linalg.norm(Gj, 2, axis=(1, 2)))
