@@ -166,8 +166,9 @@ def reproduce(out="results/paper", fast: bool = False, configs=None, log=print,
     ``jobs`` changes no design, controller, simulation or printed number; the verified
     eigenvalue arrays agree within their error bounds (LAPACK's eigenvalues move in the
     last bits with the BLAS thread count and a process's memory layout;
-    tests/test_paper.py). Measured here (2 cores): 16 s with 2 workers, 19 s with 1,
-    35 s before the figures were drawn without mathtext and layout engine.
+    tests/test_paper.py). Measured here (2 cores, ``make bench``): 17 s with 2
+    workers, 24 s with 1, 35 s before the figures were drawn without mathtext and
+    layout engine.
     """
     from . import plots
     from .batch.executor import run_tasks
