@@ -408,3 +408,20 @@ def test_weight_matrix_rejects(value, definite, fragment):
         config.weight_matrix(value, 2, "design.lqr.Q", definite=definite)
     assert str(exc.value).startswith("design.lqr.Q: ")
     assert fragment in str(exc.value)
+
+
+@pytest.mark.parametrize("text", ["z\x00", "\x00", "1 + z\x00 * 2"])
+def test_expression_with_a_nul_byte_is_bad_input_on_every_python(text):
+    """ast.parse raises ValueError for a NUL byte on Python 3.11.2 (Debian's python3)
+    and SyntaxError from 3.11.7 on; either way it is an ExpressionError, and as a config
+    value a one-line ConfigError naming the key (issue 21, the suite on every Python)."""
+    from phsdesign.spec.expr import ExpressionError, compile_expression
+
+    with pytest.raises(ExpressionError, match="NUL"):
+        compile_expression(text)
+    from conftest import ROOT
+
+    cfg = yaml.safe_load((ROOT / "configs" / "beam.yaml").read_text())
+    cfg["plant"]["parameters"]["EI"] = text
+    with pytest.raises(ConfigError, match=r"plant\.parameters\.EI"):
+        config.resolve(cfg)

@@ -105,10 +105,16 @@ def compile_expression(text: str):
     if len(text) > MAX_EXPRESSION_CHARS:
         raise ExpressionError(f"an expression of {len(text)} characters (at most "
                               f"{MAX_EXPRESSION_CHARS})")
+    if "\x00" in text:
+        # ast.parse raises ValueError for it on Python 3.11.2 (Debian's), SyntaxError from
+        # 3.11.7 on: refused here on every version alike
+        raise ExpressionError(f"a NUL character in {text[:40]!r}")
     try:
         tree = ast.parse(text, mode="eval")
     except SyntaxError as exc:
         raise ExpressionError(f"syntax error in {text!r}: {exc.msg}") from None
+    except ValueError as exc:  # other source the parser refuses before tokenizing
+        raise ExpressionError(f"not an expression: {text[:40]!r} ({exc})") from None
     except (RecursionError, MemoryError):
         raise ExpressionError(f"nesting too deep for the parser in {text[:40]!r}...") from None
     _check(tree)
