@@ -423,9 +423,11 @@ def _product_tree(Phi: np.ndarray):
     """(P, logs) with Phi[:, B-1] ... Phi[:, 1] Phi[:, 0] = exp(logs) P for a stack
     (k, B, n, n) of segment matrices: pairwise products level by level (log2 B
     vectorized steps instead of B), each product divided by its largest entry (logs
-    collects the logarithms, so nothing overflows). Applied to one vector, this is as
-    accurate as the segment-by-segment recursion: both are bounded by eps times the
-    product of the norms, and a positive scaling rounds nothing that matters."""
+    collects the logarithms, so nothing overflows). For one vector no subspace can lose
+    its independence; the tree's error bound, eps times the product of the segments'
+    norms, is the worst case of the segment-by-segment recursion too (which bounds it
+    more tightly when the vector follows the growth). Measured on the general string:
+    G and the eigenvalues agree with the recursion to 4e-14 and 2e-16 (relative)."""
     P = Phi
     logs = np.zeros(P.shape[0])
     while P.shape[1] > 1:
