@@ -111,7 +111,7 @@ def estimate_seconds(P, band: float, omega=None, line: float = 0.05,
     loops = 2.0 if closed_loop else 1.0
     if P.constant:
         return {"seconds": 1.0 + SECONDS_PER_ROOT * 2.0 * roots, "steps": None}
-    K = P.base_segments(np.array([1j * band, -0.01 * band + 1j * band]))
+    K = P.band_segments(band)
     steps = loops * K * (STEPS_PER_ROOT * roots + STEPS_MIN)
     if omega is not None:
         w = np.asarray(omega, float)
@@ -122,16 +122,13 @@ def estimate_seconds(P, band: float, omega=None, line: float = 0.05,
     return {"seconds": 1.0 + per * steps, "steps": float(steps)}
 
 
-def check_band(band: float, w_design: float, key: str, force: bool = False, pde=None,
+def check_band(band: float, w_design: float, key: str, force: bool = False,
                plant=None, omega=None, closed_loop: bool = True):
     """Refuse a band whose certified spectra would take too long (limits.check), by
-    :func:`estimate_seconds` on the exact ``plant`` (or on the ``pde``'s), else from the
-    band relative to the default. Returns the estimate."""
+    :func:`estimate_seconds` on the exact ``plant``, else from the band relative to the
+    default. Returns the estimate."""
     from .. import limits
-    from ..plant.exact import ExactPlant
 
-    if plant is None and pde is not None:
-        plant = ExactPlant(pde)
     est = ({"seconds": 5.0 * band / (BAND_FACTOR * w_design), "steps": None}
            if plant is None else estimate_seconds(plant, band, omega, closed_loop=closed_loop))
     limits.check(limits.Estimate(f"the exact spectra up to {band:.3g} rad/s", 200e6,

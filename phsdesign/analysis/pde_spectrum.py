@@ -238,7 +238,7 @@ def plant_spectrum(P: ExactPlant, w_max: float, seeds=None, steps: int = 8) -> Z
         P2 = P.with_split(2)
         est = roundoff(lambda s: P2.log_char(s), roots)
     else:
-        K = P.base_segments(np.array([1j * w_max, -0.01 * w_max + 1j * w_max]))
+        K = P.band_segments(w_max)
         # the roots at K only serve the extrapolation: the count is made once, at 2K
         r1, *_ = _plant_roots(P, w_max, K, seeds, steps, count=False)
         r2, counts, found, method = _plant_roots(P, w_max, 2 * K, r1, steps)
@@ -300,7 +300,7 @@ def _segments_for(P: ExactPlant, w_max: float, segments, make):
     band's top (never more than ``segments``); None for constant coefficients."""
     if segments is None or P.constant:
         return None
-    top = P.base_segments(np.array([1j * w_max, -0.01 * w_max + 1j * w_max]))
+    top = P.band_segments(w_max)
 
     def logf_for(rect):
         x0, x1, _, y1 = rect

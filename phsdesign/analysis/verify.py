@@ -542,9 +542,10 @@ def verify(source, n_c: int, baseline=None, method: str = "auto", band: tuple | 
         wb = BAND_FACTOR * w_design if exact is True else float(exact)
         if not (np.isfinite(wb) and wb > 0):
             raise ConfigError("--exact", "a positive band [rad/s]", repr(exact))
-        check_band(wb, w_design, "--exact-band", force, Ph.pde)
+        Pe = exact_plant(cfg)
+        check_band(wb, w_design, "--exact-band", force, plant=Pe)
         seeds = loop.spectrum.eig if not loop.discrete else ()
-        ex = pde_loop_summary(*pde_loop(exact_plant(cfg), ctrl, wb, w_design, seeds))
+        ex = pde_loop_summary(*pde_loop(Pe, ctrl, wb, w_design, seeds))
         t["exact"] = time.perf_counter() - t0
     return VerifyResult(name=ctrl.name, model=cfg["plant"]["model"], source=src.path,
                         design_n_c=design_n, controller_order=ctrl.n, n_c=n_c,

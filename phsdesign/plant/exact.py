@@ -58,6 +58,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+import scipy.linalg as sla
 
 from ..errors import ConfigError
 from ..numerics import expm_2x2
@@ -216,7 +217,8 @@ class ExactPlant:
         k = s.size
         X = np.broadcast_to(self.S.astype(complex), (k, self.n, self.ns)).copy()
         logdet = np.zeros(k, complex)
-        bal = self._balance(s)
+        d = self._balance(s)
+        bal = d[None, :] / d[:, None]
         if self.constant:
             Ms = self.M(s, [0.5 * (self.a + self.b)])[:, 0]
             K = self._segment_count(Ms) * self.split
@@ -226,7 +228,7 @@ class ExactPlant:
                 act = j < K
                 Y = _apply(Phi[act], X[act]) if not act.all() else _apply(Phi, X)
                 X[act], logdet[act] = self._qr_step(Y, logdet[act])
-            return self._unbalance(X, logdet)
+            return self._unbalance(X, logdet, d)
         K0 = int(segments) if segments else self.base_segments(s)
         self.work[0] += k * K0
         h = self.length / K0
@@ -255,33 +257,33 @@ class ExactPlant:
             Phi = np.ascontiguousarray(Phi.transpose(1, 0, 2, 3))  # (segment, k, n, n)
             for b in range(j1 - j0):
                 X, logdet = self._qr_step(_apply(Phi[b], X), logdet)
-        return self._unbalance(X, logdet)
+        return self._unbalance(X, logdet, d)
 
     def _balance(self, s) -> np.ndarray:
-        """d_j / d_i of a diagonal similarity D (powers of 2: exact) that balances M at
-        the call's largest |s| (LAPACK's balancing of |M| at the domain's middle): the
+        """The diagonal d of a similarity D (powers of 2: exact) that balances M at the
+        call's largest |s| (LAPACK's balancing of |M| at the domain's middle): the
         beam's M h has a 1-norm of 180 at a spectral radius of 1 (units), which cost
-        its exponentials 6 squarings. The steps then propagate e~ = D^-1 e
-        (:meth:`_unbalance` goes back); the same in exact arithmetic."""
-        import scipy.linalg as sla
-
+        its exponentials 6 squarings. The steps then propagate e~ = D^-1 e with
+        D^-1 M D = M * d_j / d_i (:meth:`_unbalance` goes back); the same in exact
+        arithmetic."""
         top = s[np.argmax(np.abs(s))] if s.size else 1j
         Mt = np.abs(self.M(np.array([top]), [0.5 * (self.a + self.b)])[0, 0])
         if not np.all(np.isfinite(Mt)):
-            self._d = np.ones(self.n)
-        else:
-            self._d = np.asarray(sla.matrix_balance(Mt + 1e-300 * np.eye(self.n),
-                                                    permute=False, separate=True)[1][0],
-                                 float)
-        return self._d[None, :] / self._d[:, None]
+            return np.ones(self.n)
+        return np.asarray(sla.matrix_balance(Mt + 1e-300 * np.eye(self.n), permute=False,
+                                             separate=True)[1][0], float)
 
-    def _unbalance(self, X, logdet) -> Propagation:
+    def _unbalance(self, X, logdet, d) -> Propagation:
         """Back from e~ = D^-1 e: the propagated basis of D^-1 Phi S diag(d_strains) is
         X~ prod R; so Phi S = (D X~) prod R / diag(d_strains): rows scaled by d, and
         sum log d over the strains taken off the log-determinant."""
-        d = self._d
         return Propagation(X * d[None, :, None],
                            logdet - float(np.log(d[self.strains]).sum()))
+
+    def band_segments(self, w_max: float) -> int:
+        """:meth:`base_segments` at the top of a band Im s <= w_max (its two corners on
+        and left of the axis): the K of the spectra's Magnus products."""
+        return self.base_segments(np.array([1j * w_max, -0.01 * w_max + 1j * w_max]))
 
     def base_segments(self, s) -> int:
         """Varying coefficients: the segments of the Magnus method at the points ``s``:

@@ -119,6 +119,11 @@ class HamiltonianSchur:
         return 0.5 * (Qc + Qc.T)
 
 
+class ReorderError(np.linalg.LinAlgError):
+    """dgees computed the Schur form but could not order it (info = n + 1, n + 2):
+    eigenvalues on, or within round-off of, the selection's boundary."""
+
+
 def real_schur(a: np.ndarray, sort: bool = False):
     """(T, U, eigenvalues, sdim) of ``a`` by LAPACK dgees, called as
     ``scipy.linalg.schur(a, output='real', sort='rhp' if sort else None)`` calls it (same
@@ -129,9 +134,9 @@ def real_schur(a: np.ndarray, sort: bool = False):
     select = (lambda x, y: x >= 0.0) if sort else (lambda x, y: None)
     T, sdim, wr, wi, U, _, info = gees(select, a, lwork=lwork, sort_t=int(sort))
     if info == a.shape[0] + 1:
-        raise np.linalg.LinAlgError("Eigenvalues could not be separated for reordering.")
+        raise ReorderError("Eigenvalues could not be separated for reordering.")
     if info == a.shape[0] + 2:
-        raise np.linalg.LinAlgError("Leading eigenvalues do not satisfy sort condition.")
+        raise ReorderError("Leading eigenvalues do not satisfy sort condition.")
     if info != 0:
         raise np.linalg.LinAlgError("Schur form not found. Possibly ill-conditioned.")
     return T, U, wr + 1j * wi, int(sdim)
@@ -144,9 +149,7 @@ def hamiltonian_schur(A_K, Rc, C_K) -> HamiltonianSchur:
         raise SolverError("H_M has non-finite entries")
     try:
         T, U, ev, sdim = real_schur(H, sort=True)
-    except np.linalg.LinAlgError as exc:
-        if "sort" not in str(exc) and "reordering" not in str(exc):
-            raise
+    except ReorderError:
         # the reordering failed: eigenvalues on (or within round-off of) the axis. The
         # unordered form still gives the eigenvalues and the axis test; no Q_c.
         T, U, ev, _ = real_schur(H)
