@@ -514,8 +514,8 @@ def load(path) -> Controller:
 
 
 def save(ctrl: Controller, path) -> Path:
-    """Write ``controller.npz`` atomically (:func:`phsdesign.files.save_npz`)."""
-    from .files import save_npz
+    """Write ``controller.npz`` atomically (:func:`phsdesign.folders.save_npz`)."""
+    from .folders import save_npz
 
     return save_npz(path, ctrl.arrays())
 

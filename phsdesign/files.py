@@ -31,6 +31,7 @@ from .folders import (  # noqa: F401
     check_output_dir,
     folder_lock,
     record_writes,
+    save_npz,
 )
 
 LATEST_POINTER = Path("results") / ".latest_design"
@@ -69,13 +70,6 @@ def _clean_floats(o):
     if isinstance(o, (float, np.floating)) and not np.isfinite(o):
         return None
     return o
-
-
-def save_npz(path, arrays: dict) -> Path:
-    """``numpy.savez`` into memory, then an atomic write (loadable with numpy.load)."""
-    buf = _io.BytesIO()
-    np.savez(buf, **{k: np.asarray(v) for k, v in arrays.items()})
-    return atomic_write_bytes(path, buf.getvalue())
 
 
 def save_mat(path, arrays: dict) -> Path:

@@ -66,6 +66,19 @@ def atomic_write_bytes(path, data: bytes) -> Path:
     return _atomic_write(path, data)
 
 
+def save_npz(path, arrays: dict) -> Path:
+    """``numpy.savez`` into memory, then an atomic write (loadable with numpy.load).
+    Here, below both :mod:`phsdesign.files` and :mod:`phsdesign.controller`, which
+    write with it (files re-exports it)."""
+    import io
+
+    import numpy as np
+
+    buf = io.BytesIO()
+    np.savez(buf, **{k: np.asarray(v) for k, v in arrays.items()})
+    return atomic_write_bytes(path, buf.getvalue())
+
+
 def _atomic_write(path: Path, data: bytes) -> Path:
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")

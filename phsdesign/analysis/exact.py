@@ -44,12 +44,18 @@ from ..errors import ConfigError
 from ..numerics import FrequencyResponse
 from ..plant.exact import ExactPlant
 from ..threads import blas_threads
-from .pde_spectrum import ZeroSet, controller_eig, controller_response, pde_loop, plant_spectrum
+from .pde_spectrum import (
+    BAND_FACTOR,
+    ZeroSet,
+    check_band,
+    controller_eig,
+    controller_response,
+    pde_loop,
+    plant_spectrum,
+)
 
 DEFAULT_TOL = 0.01
 DEFAULT_LINE = 0.05
-#: Default band: this many times the design model's largest eigenfrequency.
-BAND_FACTOR = 5.0
 #: Refined sizes whose closed loops seed the search and are compared with the PDE.
 REFINED = (100, 200, 400)
 
@@ -66,76 +72,6 @@ def refined_sizes(cfg: dict, sizes=REFINED) -> list[int]:
 
 
 # ------------------------------------------------------------------ inputs
-#: Seconds per PDE root of the certified spectra (design 1: 181 open-loop and 221
-#: closed-loop roots in 4.4 s).
-SECONDS_PER_ROOT = 0.012
-
-
-def weyl_count(pde, band: float) -> float:
-    """Modes of the PDE below ``band`` by Weyl's law: w l / (pi c) per (strain, momentum)
-    pair, c = sqrt(L_q L_p) at the domain's midpoint (181 for the beam at 2.8e6 rad/s)."""
-    a, b = pde.domain
-    zm = np.array([0.5 * (a + b)])
-    return float(sum(band * (b - a) / (np.pi * np.sqrt(pde.L_at(q, zm)[0] * pde.L_at(p, zm)[0]))
-                     for q, p in pde.pairs))
-
-
-#: Varying coefficients: seconds per Magnus step (one point, one segment: its
-#: exponential, product and re-orthonormalization), by the size n of M; measured with
-#: ``ExactPlant.work`` (2.0e-6 s on the general string, 1.3e-5 s on a tapered beam).
-#: Other sizes scale as n^3 from n = 4.
-SECONDS_PER_STEP = {2: 2.2e-6, 4: 1.4e-5}
-#: Magnus steps of one certified spectrum: K (the segments at the band's top) times
-#: STEPS_PER_ROOT per root plus STEPS_MIN (the counts' minimum samples), measured 200-300
-#: per root on the general string (bands 100-500 rad/s) and 6e5 at 15 roots, K = 49, on
-#: the tapered beam.
-STEPS_PER_ROOT = 300
-STEPS_MIN = 5000
-#: Magnus steps of the frequency response per point and per segment it needs (the
-#: Richardson levels K, 2K, 4K, ...): measured 15 (general string) to 30 (tapered beam).
-FREQUENCY_STEPS = 25
-
-
-def estimate_seconds(P, band: float, omega=None, line: float = 0.05,
-                     closed_loop: bool = False) -> dict:
-    """Time of ``exact``'s PDE computations from the model of the work they do.
-
-    Constant coefficients: Weyl's count of the roots (measured: design 1's default band,
-    181 open-loop and 221 closed-loop roots, 4.4 s). Varying coefficients: the Magnus
-    steps of the spectra (K segments at the band's top, :data:`STEPS_PER_ROOT` per
-    root, :data:`STEPS_MIN`) and of the frequency response (each point's segments times
-    :data:`FREQUENCY_STEPS`), times :data:`SECONDS_PER_STEP`. Returns seconds and, for
-    varying coefficients, the predicted steps (``exact`` reports the steps it did).
-    """
-    roots = weyl_count(P.pde, band)
-    loops = 2.0 if closed_loop else 1.0
-    if P.constant:
-        return {"seconds": 1.0 + SECONDS_PER_ROOT * 2.0 * roots, "steps": None}
-    K = P.band_segments(band)
-    steps = loops * K * (STEPS_PER_ROOT * roots + STEPS_MIN)
-    if omega is not None:
-        w = np.asarray(omega, float)
-        # the segments of a thinned set of points, scaled to all of them
-        idx = np.unique(np.linspace(0, w.size - 1, min(w.size, 200)).round().astype(int))
-        steps += FREQUENCY_STEPS * float(P.segments_each(w[idx] * (1j + line)).mean()) * w.size
-    per = SECONDS_PER_STEP.get(P.n, SECONDS_PER_STEP[4] * (P.n / 4.0) ** 3)
-    return {"seconds": 1.0 + per * steps, "steps": float(steps)}
-
-
-def check_band(band: float, w_design: float, key: str, force: bool = False,
-               plant=None, omega=None, closed_loop: bool = True):
-    """Refuse a band whose certified spectra would take too long (limits.check), by
-    :func:`estimate_seconds` on the exact ``plant``, else from the band relative to the
-    default. Returns the estimate."""
-    from .. import limits
-
-    est = ({"seconds": 5.0 * band / (BAND_FACTOR * w_design), "steps": None}
-           if plant is None else estimate_seconds(plant, band, omega, closed_loop=closed_loop))
-    limits.check(limits.Estimate(f"the exact spectra up to {band:.3g} rad/s", 200e6,
-                                 est["seconds"]), key, force)
-    return est
-
-
 def parse_omega(text: str) -> np.ndarray:
     """``lo:hi:n`` -> n log-spaced frequencies [rad/s]."""
     try:
@@ -247,7 +183,8 @@ class ExactResult:
     controller_pr: np.ndarray | None = None
     design_loop: dict | None = None
     timings: dict = field(default_factory=dict)
-    #: the estimate made before the work and the work done (:func:`estimate_seconds`)
+    #: the estimate made before the work and the work done
+    #: (:func:`phsdesign.analysis.pde_spectrum.estimate_seconds`)
     work: dict = field(default_factory=dict)
 
     @property

@@ -535,8 +535,7 @@ def verify(source, n_c: int, baseline=None, method: str = "auto", band: tuple | 
     ex = None
     if exact:
         from ..plant.exact import exact_plant
-        from .exact import BAND_FACTOR, check_band
-        from .pde_spectrum import pde_loop, pde_loop_summary
+        from .pde_spectrum import BAND_FACTOR, check_band, pde_loop, pde_loop_summary
 
         t0 = time.perf_counter()
         wb = BAND_FACTOR * w_design if exact is True else float(exact)
