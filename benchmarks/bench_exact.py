@@ -11,7 +11,7 @@
   target 5 s. (cxroots was measured elsewhere at 92 s for 30 roots.)
 - ``exact design 1 (process, band 2.8e6, figures)``: the whole command.
 - ``exact general_string.yaml (process)``: varying coefficients (issue 22: target 5 s).
-- REPORTS: ``exact``'s estimate (made before the work, :func:`phsdesign.analysis.exact.
+- REPORTS: ``exact``'s estimate (made before the work, :func:`phsdesign.analysis.pde_spectrum.
   estimate_seconds`) against the time and the Magnus steps measured, for the general
   string and a tapered beam (issue 22: within 3x).
 """

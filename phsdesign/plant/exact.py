@@ -136,8 +136,8 @@ class ExactPlant:
         self.taus = tau.max(axis=0)
         self.lossless = not (np.any(tau) or np.any(c) or np.any(pde.G0))
         #: Segment steps done (points x segments), shared with the scaled() and
-        #: with_split() copies: the work that :func:`phsdesign.analysis.exact.
-        #: estimate_seconds` predicts, reported beside it.
+        #: with_split() copies: the work that :func:`phsdesign.analysis.
+        #: pde_spectrum.estimate_seconds` predicts, reported beside it.
         self.work = [0]
 
     # -------------------------------------------------------------- coefficients
