@@ -24,12 +24,16 @@ from .folders import (  # noqa: F401
     _LOADED,
     MAX_HELD,
     FolderTransaction,
+    ResultSet,
     _identity,
     _remember,
     atomic_write_bytes,
     atomic_write_text,
     check_output_dir,
+    check_replaceable_dir,
+    folder_kind,
     folder_lock,
+    make_subfolder,
     record_writes,
     save_npz,
 )
@@ -411,6 +415,7 @@ def load_source(path=None) -> ControllerSource:
                           "or .mat file", "no such path")
     if p.suffix == ".npz" and p.name == "design.npz":
         return _design_source(resolve_design_path(p))
+    ident = _identity(p.parent)
     ctrl = load(p)
     if p.suffix == ".mat":  # a bare controller from MATLAB: no plant, no folder of its own
         return ControllerSource(controller=ctrl, config=None, design_model=None, folder=None,
@@ -421,6 +426,9 @@ def load_source(path=None) -> ControllerSource:
         from .spec.config import read_yaml, resolve
 
         cfg = resolve(read_yaml(beside), check_files=False)
+    # results go into this folder only while it is still this controller's (a re-run of
+    # reduce replaces it whole)
+    _remember(p.parent, ident)
     return ControllerSource(controller=ctrl, config=cfg, design_model=None, folder=p.parent,
                             path=p, kind="controller")
 

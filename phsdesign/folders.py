@@ -3,7 +3,11 @@
 - :func:`atomic_write_bytes`: a temporary file in the target folder, fsync, rename; into
   a design folder this process loaded, only while it is still that folder.
 - :class:`FolderTransaction`: a whole folder staged beside its target and swapped in
-  with one atomic exchange (renameat2), under the folder's lock.
+  with one atomic exchange (renameat2), under the folder's lock: a command that makes
+  a folder of its own (design, reduce, paper) and replaces only a folder of its kind.
+- :class:`ResultSet`: the files a command adds to a folder (verify_*, simulation_*,
+  digital.*, ...) published as one unit the same way: the folder's other files are
+  linked into the staging folder, the set is written beside them, one exchange.
 - :func:`record_writes`: the paths written in a block (the CLI's ``--json``).
 
 :mod:`phsdesign.files` builds the result formats (npz, json, mat, png) on these.
@@ -114,7 +118,14 @@ MAX_HELD = 32
 
 
 def _identity(folder: Path):
-    st = os.stat(folder)
+    """What a folder is, for the loaded-folder guard: the (device, inode) of its
+    marker file, which a result set's swap links into the new folder (same inode) and
+    a re-design writes anew; of the folder itself where there is no marker."""
+    folder = Path(folder)
+    try:
+        st = os.stat(folder / MARKER)
+    except OSError:
+        st = os.stat(folder)
     return (st.st_dev, st.st_ino)
 
 
@@ -122,10 +133,13 @@ def _remember(folder: Path, ident=None):
     """Record ``folder`` as loaded (or written) by this process. An open handle on it
     is kept: while it is open the file system cannot give the folder's inode number to
     a new folder (ext4 does reuse the numbers of deleted folders, so after two
-    re-designs a bare number could match again)."""
+    re-designs a bare number could match again). The handle is on the folder's marker
+    file where it has one (what :func:`_identity` compares)."""
     key = str(Path(folder).resolve())
     try:
-        fd = os.open(folder, os.O_RDONLY | getattr(os, "O_DIRECTORY", 0))
+        marker = Path(folder) / MARKER
+        fd = (os.open(marker, os.O_RDONLY) if marker.is_file() else
+              os.open(folder, os.O_RDONLY | getattr(os, "O_DIRECTORY", 0)))
     except OSError:
         return
     st = os.fstat(fd)
@@ -193,53 +207,153 @@ def folder_lock(out, exclusive: bool, wait: float = LOCK_WAIT_S, kind: str = "sw
 
 
 def _probe_writable(folder: Path, key: str):
-    """Create ``folder`` and a file in it now, before the work (ConfigError if not)."""
+    """Check, before the work, that ``folder`` can be published, creating nothing:
+    the nearest existing ancestor of its parent (where the staging folder and, for a
+    new folder, its missing parents are made) is a folder in which phsdesign can make
+    a folder (a probe, removed at once). A refused command leaves no empty folder."""
     for anc in (folder, *folder.parents):
         if anc.exists():
             if not anc.is_dir():
                 raise ConfigError(key, "a folder path", f"{str(folder)!r}, where "
                                   f"{str(anc)!r} is a file")
             break
+    for anc in folder.parents:
+        if anc.is_dir():
+            break
     try:
-        folder.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(dir=folder, prefix=".probe.")
-        os.close(fd)
-        os.unlink(tmp)
+        os.rmdir(tempfile.mkdtemp(dir=anc, prefix=".probe."))
     except OSError as exc:
         raise ConfigError(key, "a folder phsdesign can write", f"{str(folder)!r} "
                           f"({exc.strerror or exc})") from None
 
 
-def check_output_dir(out, key: str = "--out") -> Path:
-    """The output folder of a command that adds results to it: creatable and
-    writable, checked before the work starts."""
-    out = Path(out)
-    _probe_writable(out, key)
-    return out
-
-
-#: Files whose presence marks a folder as phsdesign's own, which a re-design may replace
-#: (MARKER: written into every folder a FolderTransaction publishes).
+#: The file that marks a folder as phsdesign's own and says its kind: written into every
+#: folder a FolderTransaction or a ResultSet publishes.
 MARKER = ".phsdesign"
-DESIGN_MARKERS = (MARKER, "design.npz", "plant.npz", "controller.npz")
 #: What phsdesign writes into a result folder. A folder holding anything else (a
-#: subfolder, a thesis.tex) is not replaced: a re-design would delete it.
-RESULT_SUFFIXES = (".npz", ".json", ".png", ".yaml", ".mat", ".csv")
+#: subfolder of its own, a thesis.tex) is not replaced: a re-design would delete it.
+RESULT_SUFFIXES = (".npz", ".json", ".png", ".yaml", ".mat", ".csv", ".md")
+#: Folder kinds. A command that makes whole folders replaces only a folder of its kind
+#: ("design": design and discretize; "reduce": a reduced controller; "paper");
+#: "results" is a folder made by a command that adds results (verify --out, ...).
+KINDS = ("design", "reduce", "paper", "results")
+MARKER_TEXT = "a folder written by phsdesign as one unit\nkind: {kind}\n"
 
 
-def _check_replaceable(folder: Path, key: str, shown: Path):
-    entries = list(folder.iterdir())
-    if not entries:
-        return
-    names = {e.name for e in entries}
-    foreign = sorted(e.name for e in entries
-                     if e.name != MARKER and not e.name.startswith(".probe.")
-                     and (e.is_dir() or e.suffix not in RESULT_SUFFIXES))
-    if not any(m in names for m in DESIGN_MARKERS) or foreign:
-        what = foreign[0] if foreign else sorted(names)[0]
-        raise ConfigError(key, "an empty folder or a phsdesign result folder (a design "
-                          "replaces the whole folder)", f"{str(shown)!r} holding other "
-                          f"files ({what!r}, ...)")
+def _ours(entry: Path) -> bool:
+    """A hidden entry phsdesign makes beside a folder it writes: a lock, a staging or
+    an old folder of a swap, a probe."""
+    n = entry.name
+    return n == MARKER or n.startswith(".probe.") or (n.startswith(".") and (
+        n.endswith((".lock", ".swap")) or ".staging-" in n or ".old-" in n))
+
+
+def _foreign(folder: Path) -> str | None:
+    """The first entry of ``folder`` that phsdesign did not write, or None: a file
+    whose suffix is not a result's, or a subfolder without a marker (its own
+    subfolders, a paper's loops, a robust run's points/, have one; they are checked
+    the same way). A legacy ``points/`` without a marker may hold .json files."""
+    for e in sorted(folder.iterdir()):
+        if _ours(e):
+            continue
+        if e.is_symlink():
+            return e.name
+        if e.is_dir():
+            if (e / MARKER).is_file():
+                inner = _foreign(e)
+                if inner is not None:
+                    return f"{e.name}/{inner}"
+            elif not (e.name == "points" and all(f.is_file() and f.suffix == ".json"
+                                                 for f in e.iterdir())):
+                return e.name + "/"
+        elif e.suffix not in RESULT_SUFFIXES:
+            return e.name
+    return None
+
+
+def folder_kind(folder) -> str | None:
+    """The kind of a phsdesign folder (:data:`KINDS`); None for a missing or empty
+    folder; ``"foreign"`` for one holding anything phsdesign did not write. Folders of
+    earlier versions carry no kind: it is read off their files."""
+    folder = Path(folder)
+    if not folder.is_dir() or not any(e for e in folder.iterdir() if not _ours(e)
+                                      or e.name == MARKER):
+        return None
+    if _foreign(folder) is not None:
+        return "foreign"
+    try:
+        text = (folder / MARKER).read_text(errors="replace")[:4096]
+    except OSError:
+        text = ""
+    for line in text.splitlines():
+        if line.startswith("kind:"):
+            kind = line[5:].strip()
+            return kind if kind in KINDS else "foreign"
+    names = {e.name for e in folder.iterdir()}
+    if names & {"design.npz", "plant.npz"}:
+        return "design"
+    if "reduce.json" in names and "controller.npz" in names:
+        return "reduce"
+    if "paper.json" in names:
+        return "paper"
+    return "results"
+
+
+_WHAT = {"design": "a design folder", "reduce": "a reduced controller's folder",
+         "paper": "a paper reproduction folder", "results": "a folder of results",
+         "foreign": "a folder holding files phsdesign did not write"}
+
+
+def _check_not_cwd(out: Path, key: str, shown):
+    if out.parent == out:
+        raise ConfigError(key, "a folder below the file system's root", repr(str(out)))
+    cwd = Path(os.path.realpath(os.getcwd()))
+    if cwd == out or out in cwd.parents:
+        raise ConfigError(key, "a folder that is not the working folder or one of its "
+                          "parents (a result folder is replaced whole when it is "
+                          "written)", repr(str(shown)))
+
+
+def _check_folder(out, key: str, kind: str | None) -> Path:
+    """``out`` (a path) as the output of a command, before the work, creating
+    nothing: a folder path (not a file), not the working folder, writable; and, when
+    it exists, one phsdesign may write into: for ``kind`` (a command that replaces
+    the whole folder) a folder of that kind, else (a command adding a result set)
+    any folder of phsdesign's own. Returns the resolved folder."""
+    shown = Path(out)
+    real = Path(os.path.realpath(shown))
+    if real.exists() and not real.is_dir():
+        raise ConfigError(key, "a folder for the results", f"a file {str(shown)!r}")
+    _check_not_cwd(real, key, shown)
+    _probe_writable(real, key)
+    found = folder_kind(real)
+    if found is None:
+        return real
+    if found == "foreign":
+        raise ConfigError(key, "a new or empty folder or a phsdesign result folder "
+                          "(results are published by replacing the folder whole)",
+                          f"{str(shown)!r} holding other files ({_foreign(real)!r}, ...)")
+    if kind is not None and found != kind:
+        raise ConfigError(key, f"a new or empty folder or {_WHAT[kind]} (this command "
+                          "replaces the whole folder, and only one it wrote itself)",
+                          f"{str(shown)!r}, {_WHAT[found]}")
+    return real
+
+
+def check_output_dir(out, key: str = "--out") -> Path:
+    """The output folder of a command that adds a result set to it (verify, simulate,
+    digital, exact, robust, sweep, discretize): a new or empty folder or one of
+    phsdesign's own, writable, not the working folder. Checked before the work, and
+    nothing is created (:class:`ResultSet` makes the folder when it publishes)."""
+    _check_folder(out, key, None)
+    return Path(out)
+
+
+def check_replaceable_dir(out, kind: str, key: str = "--out") -> Path:
+    """The output folder of a command that writes the whole folder (``kind``: design,
+    reduce, paper): new, empty, or a folder of that kind; checked before the work."""
+    _check_folder(out, key, kind)
+    return Path(out)
 
 
 def _renameat2_exchange(a: Path, b: Path) -> bool:
@@ -268,14 +382,14 @@ class FolderTransaction:
     a mix, also after SIGINT or SIGKILL. Results that other commands wrote into the
     old folder (verify_*, simulation_*, ...) belonged to the old design and go with it.
 
-    Entering checks ``out`` (a folder path that is empty or phsdesign's own, and
-    writable: before the work) and takes the folder's exclusive lock; a second writer
-    fails at once, naming the folder. Leaving with an exception discards the staging
-    folder and keeps ``out`` as it was.
+    Entering checks ``out`` (a folder path that is new, empty or a folder of this
+    ``kind`` that phsdesign wrote, and writable: before the work) and takes the
+    folder's exclusive lock; a second writer fails at once, naming the folder. Leaving
+    with an exception discards the staging folder and keeps ``out`` as it was.
     """
 
-    def __init__(self, out, key: str = "--out"):
-        self.out, self.key = Path(out), key
+    def __init__(self, out, key: str = "--out", kind: str = "design"):
+        self.out, self.key, self.kind = Path(out), key, kind
         # every file-system operation on the resolved folder: '--out .' has no name,
         # and a symlink is followed (its target is the folder that gets replaced)
         self.real = Path(os.path.realpath(self.out))
@@ -285,18 +399,8 @@ class FolderTransaction:
 
     def __enter__(self):
         out = self.real
-        if out.exists():
-            if not out.is_dir():
-                raise ConfigError(self.key, "a folder for the design", f"a file {str(self.out)!r}")
-            _check_replaceable(out, self.key, self.out)
-        if out.parent == out:
-            raise ConfigError(self.key, "a folder below the file system's root", repr(str(out)))
-        cwd = Path(os.path.realpath(os.getcwd()))
-        if cwd == out or out in cwd.parents:
-            raise ConfigError(self.key, "a folder that is not the working folder or one of "
-                              "its parents (a design replaces its whole folder)",
-                              repr(str(self.out)))
-        _probe_writable(out.parent, self.key)
+        _check_folder(self.out, self.key, self.kind)
+        out.parent.mkdir(parents=True, exist_ok=True)
         self._lock = folder_lock(out, exclusive=True, wait=0.0, kind="lock")
         self._lock.__enter__()
         try:
@@ -306,7 +410,7 @@ class FolderTransaction:
                     _rmtree(old)  # left by a killed writer: we hold the lock, none is live
             self.stage = Path(tempfile.mkdtemp(dir=out.parent, prefix=f".{out.name}.staging-"))
             os.chmod(self.stage, 0o777 & ~_UMASK)
-            atomic_write_text(self.stage / MARKER, "a folder written by phsdesign as one unit\n")
+            atomic_write_text(self.stage / MARKER, MARKER_TEXT.format(kind=self.kind))
         except BaseException:
             self._lock.__exit__(None, None, None)
             raise
@@ -318,8 +422,7 @@ class FolderTransaction:
                 self._publish()
             elif self.stage is not None:
                 _rmtree(self.stage)
-                for rec in _RECORDERS:  # --json lists no file that was never published
-                    rec[:] = [p for p in rec if not _under(p, self.stage)]
+                _drop_records(self.stage)
         finally:
             self._lock.__exit__(None, None, None)
         if et is None:
@@ -338,25 +441,197 @@ class FolderTransaction:
                                   f"({exc.strerror or exc})") from None
 
     def _swap(self):
-        out, stage = self.real, self.stage
-        if out.exists():
-            if _renameat2_exchange(stage, out):
-                _rmtree(stage)  # now the old folder
-            else:
-                old = Path(tempfile.mkdtemp(dir=out.parent, prefix=f".{out.name}.old-"))
-                os.rename(out, old / "x")
-                os.rename(stage, out)
-                _rmtree(old)
-        else:
-            os.rename(stage, out)
-        _remember(out)
-        for rec in _RECORDERS:
-            rec[:] = [self.out / Path(p).relative_to(stage) if _under(p, stage) else p
-                      for p in rec]
+        _exchange(self.stage, self.real)
+        _remember(self.real)
+        _map_records(self.stage, self.out)
 
     def final(self, files: dict) -> dict:
         """{kind: path in the staging folder} -> {kind: path once published}."""
         return {k: self.out / Path(p).relative_to(self.stage) for k, p in files.items()}
+
+
+def _exchange(stage: Path, out: Path):
+    """Put the folder ``stage`` at ``out`` in one step: an atomic exchange with the old
+    folder (then removed), two renames where the system has no exchange."""
+    if out.exists():
+        if _renameat2_exchange(stage, out):
+            _rmtree(stage)  # now the old folder
+        else:
+            old = Path(tempfile.mkdtemp(dir=out.parent, prefix=f".{out.name}.old-"))
+            os.rename(out, old / "x")
+            os.rename(stage, out)
+            _rmtree(old)
+    else:
+        os.rename(stage, out)
+
+
+def _map_records(stage: Path, out: Path):
+    """The paths written into ``stage``, as --json lists them, once it is ``out``."""
+    for rec in _RECORDERS:
+        rec[:] = [out / Path(p).relative_to(stage) if _under(p, stage) else p for p in rec]
+
+
+def _drop_records(stage: Path):
+    for rec in _RECORDERS:  # --json lists no file that was never published
+        rec[:] = [p for p in rec if not _under(p, stage)]
+
+
+def _link_tree(src: Path, dst: Path):
+    """Hard links in ``dst`` (an existing folder) to every file below ``src``, the
+    same subfolders made (copies where the file system has no hard links). phsdesign's
+    own hidden entries (locks, staging folders of a subfolder) are left out."""
+    import shutil
+
+    for e in src.iterdir():
+        if _ours(e) and e.name != MARKER:
+            continue
+        t = dst / e.name
+        if e.is_symlink():
+            os.symlink(os.readlink(e), t)
+        elif e.is_dir():
+            t.mkdir()
+            _link_tree(e, t)
+        else:
+            try:
+                os.link(e, t)
+            except OSError:
+                shutil.copy2(e, t)
+
+
+def make_subfolder(folder) -> Path:
+    """A subfolder phsdesign fills file by file (a robust run's or a sweep's points/,
+    kept when the run is interrupted), marked as phsdesign's own."""
+    folder = Path(folder)
+    folder.mkdir(parents=True, exist_ok=True)
+    if not (folder / MARKER).exists():
+        atomic_write_text(folder / MARKER, MARKER_TEXT.format(kind="results"))
+    return folder
+
+
+def _inodes(folder: Path) -> dict:
+    """{relative path: (device, inode)} of every file below ``folder``."""
+    out = {}
+    for root, _dirs, names in os.walk(folder):
+        for n in names:
+            p = Path(root) / n
+            st = os.lstat(p)
+            out[p.relative_to(folder)] = (st.st_dev, st.st_ino)
+    return out
+
+
+class ResultSet:
+    """The files one command adds to a result folder (verify_nc200.*, digital.json with
+    controller_dt.npz, ...), published as one unit, as a design folder is.
+
+    Entering checks ``out`` (:func:`check_output_dir`), then makes a staging folder
+    beside it holding hard links to the folder's files, so that the writer reads the
+    folder (its config.yaml) where it writes. Leaving links the folder's files as they
+    are then (another command may have added its own set meanwhile) beside the files
+    the writer wrote, and swaps the staging folder in with one atomic exchange, under
+    the folder's exclusive swap lock: readers see the folder before or after the whole
+    set, never a part, also after SIGINT or SIGKILL; two runs into one folder leave the
+    complete set of one of them. Into a design folder this process loaded, the set is
+    published only while the folder is still that design (a re-design meanwhile: the
+    set is discarded, ConfigError). A new folder gets the marker of ``kind``.
+    """
+
+    def __init__(self, out, key: str = "--out", kind: str = "results"):
+        self.out, self.key, self.kind = Path(out), key, kind
+        self.real = Path(os.path.realpath(self.out))
+        self.stage: Path | None = None
+
+    def __enter__(self):
+        out = self.real
+        _check_folder(self.out, self.key, None)
+        self.expect = _LOADED.get(str(out), (None, None))[1]
+        out.parent.mkdir(parents=True, exist_ok=True)
+        self.stage = Path(tempfile.mkdtemp(dir=out.parent, prefix=f".{out.name}.staging-"))
+        try:
+            os.chmod(self.stage, 0o777 & ~_UMASK)
+            self._fill(self.stage)
+            self._snapshot = _inodes(self.stage)
+        except BaseException:
+            _rmtree(self.stage)
+            raise
+        return self
+
+    def _fill(self, stage: Path):
+        """The folder's current files into ``stage`` (under the folder's shared swap
+        lock: no other set is swapped in meanwhile), or a marker for a new folder."""
+        out = self.real
+        if out.is_dir():
+            with folder_lock(out, exclusive=False):
+                _link_tree(out, stage)
+        if not (stage / MARKER).exists():
+            atomic_write_text(stage / MARKER, MARKER_TEXT.format(kind=self.kind))
+
+    def __exit__(self, et, ev, tb):
+        if et is not None:
+            _rmtree(self.stage)
+            _drop_records(self.stage)
+            return False
+        try:
+            self._publish()
+        except BaseException:
+            _rmtree(self.stage)
+            _drop_records(self.stage)
+            raise
+        return False
+
+    def _publish(self):
+        out, stage = self.real, self.stage
+        now = _inodes(stage)
+        written = [rel for rel, ino in now.items() if self._snapshot.get(rel) != ino]
+        removed = [rel for rel in self._snapshot if rel not in now]
+        with folder_lock(out, exclusive=True):
+            if self.expect is not None:
+                try:
+                    same = _identity(out) == self.expect
+                except OSError:
+                    same = False
+                if not same:
+                    raise ConfigError(str(self.out), "the design folder this command "
+                                      "loaded", "a folder replaced by a re-design "
+                                      "meanwhile (its results not written)")
+            fresh = Path(tempfile.mkdtemp(dir=out.parent, prefix=f".{out.name}.staging-"))
+            try:
+                os.chmod(fresh, 0o777 & ~_UMASK)
+                if out.is_dir():  # as it is now: with sets other commands added meanwhile
+                    _link_tree(out, fresh)
+                if not (fresh / MARKER).exists():
+                    atomic_write_text(fresh / MARKER, MARKER_TEXT.format(kind=self.kind))
+                for rel in removed:  # the writer removed a file of its own set
+                    with contextlib.suppress(FileNotFoundError):
+                        os.unlink(fresh / rel)
+                for rel in written:
+                    t = fresh / rel
+                    t.parent.mkdir(parents=True, exist_ok=True)
+                    os.replace(stage / rel, t)
+                _exchange(fresh, out)
+            except OSError as exc:
+                _rmtree(fresh)
+                raise ConfigError(self.key, "a folder phsdesign can replace in one rename "
+                                  "(not a mount point)", f"{str(self.out)!r} "
+                                  f"({exc.strerror or exc})") from None
+            except BaseException:
+                _rmtree(fresh)
+                raise
+        _rmtree(stage)
+        if self.expect is not None:
+            _remember(out)
+        _map_records(stage, self.out)
+
+    def final(self, files: dict) -> dict:
+        """{kind: path in the staging folder} -> {kind: path once published}."""
+        return {k: self.out / Path(p).relative_to(self.stage) for k, p in files.items()}
+
+
+@contextlib.contextmanager
+def result_set(out, key: str = "--out", kind: str = "results"):
+    """``with result_set(out) as rs:`` write into ``rs.stage``, return
+    ``rs.final(files)`` after the block (:class:`ResultSet`)."""
+    with ResultSet(out, key, kind) as rs:
+        yield rs
 
 
 def _under(p, folder) -> bool:

@@ -178,34 +178,39 @@ def reproduce(out="results/paper", fast: bool = False, configs=None, log=print,
     t_all = time.perf_counter()
     if jobs is None:
         jobs = 2 if (os.cpu_count() or 1) >= 2 else 1
-    # the longest first: design 2 carries the deformation run
-    tasks = [("design2", out, cdir, fast), ("design1", out, cdir, fast),
-             ("wave", out, cdir)]
-    res = {r["key"]: r for r in run_tasks(_task, tasks, jobs=jobs)}
-    figs = {}
-    for r in res.values():
-        figs.update(r["figures"])
-    timings = {k: res[k]["seconds"] for k in ("wave", "design1", "design2")}
+    # one unit: the whole folder is replaced, and only a paper folder (the loops'
+    # designs are written into the staging folder by the workers)
+    with io.FolderTransaction(out, kind="paper") as tx:
+        st = tx.stage
+        # the longest first: design 2 carries the deformation run
+        tasks = [("design2", st, cdir, fast), ("design1", st, cdir, fast),
+                 ("wave", st, cdir)]
+        res = {r["key"]: r for r in run_tasks(_task, tasks, jobs=jobs)}
+        figs = {}
+        for r in res.values():
+            figs.update(r["figures"])
+        timings = {k: res[k]["seconds"] for k in ("wave", "design1", "design2")}
 
-    t0 = time.perf_counter()
-    both = [res["design1"]["sim"], res["design2"]["sim"]]
-    figs["DifferentDesign"] = io.save_figure(plots.tip_displacement(both),
-                                             out / "DifferentDesign.png")
-    figs["ObserverDesign"] = io.save_figure(plots.observer_error(both),
-                                            out / "ObserverDesign.png")
-    figs["RealVsDiscretized"] = io.save_figure(plots.approximation_error(both),
-                                               out / "RealVsDiscretized.png")
-    timings["comparison_figures"] = time.perf_counter() - t0
-    timings["total"] = time.perf_counter() - t_all
-    figs = {k: figs[k] for k in FIGURES}
+        t0 = time.perf_counter()
+        both = [res["design1"]["sim"], res["design2"]["sim"]]
+        figs["DifferentDesign"] = io.save_figure(plots.tip_displacement(both),
+                                                 st / "DifferentDesign.png")
+        figs["ObserverDesign"] = io.save_figure(plots.observer_error(both),
+                                                st / "ObserverDesign.png")
+        figs["RealVsDiscretized"] = io.save_figure(plots.approximation_error(both),
+                                                   st / "RealVsDiscretized.png")
+        timings["comparison_figures"] = time.perf_counter() - t0
+        timings["total"] = time.perf_counter() - t_all
+        figs = {k: figs[k] for k in FIGURES}
 
-    values = {k: r["values"] for k, r in res.items()}
-    summary = summary_markdown(values, figs, out, fast, timings)
-    io.atomic_write_text(out / "summary.md", summary)
-    figs["summary"] = out / "summary.md"
-    io.save_json(out / "paper.json", {"fast": fast, "jobs": jobs, "timings_s": timings,
-                                      "versions": io.package_versions(),
-                                      "figures": {k: str(v) for k, v in figs.items()}})
+        values = {k: r["values"] for k, r in res.items()}
+        summary = summary_markdown(values, figs, st, fast, timings)
+        io.atomic_write_text(st / "summary.md", summary)
+        figs["summary"] = st / "summary.md"
+        figs = tx.final(figs)
+        io.save_json(st / "paper.json", {"fast": fast, "jobs": jobs, "timings_s": timings,
+                                         "versions": io.package_versions(),
+                                         "figures": {k: str(v) for k, v in figs.items()}})
     for k, p in figs.items():
         log(f"{k:>24}: {p}")
     return figs

@@ -534,13 +534,17 @@ def test_an_import_broken_by_ctrl_c_is_an_interrupt():
 # ---------------------------------------------------------------- found by the review
 def test_design_keeps_a_user_folder_that_discretize_wrote_into(runner, tmp_path):
     """discretize's plant.npz made any folder look like phsdesign's own, and the
-    design that followed deleted the user's files with the old folder."""
+    design that followed deleted the user's files with the old folder. Now a result
+    set is published by replacing the folder, so discretize refuses a folder holding
+    other files, as design does."""
     proj = tmp_path / "proj"
     proj.mkdir()
     (proj / "thesis.tex").write_text("precious")
     wave = ROOT / "configs" / "wave.yaml"
-    assert runner.invoke(app, ["discretize", str(wave), "--out", str(proj)]).exit_code == 0
+    one_line(runner.invoke(app, ["discretize", str(wave), "--out", str(proj)]), 2,
+             "thesis.tex")
     one_line(design_cli(runner, wave, proj), 2, "thesis.tex")
+    assert sorted(p.name for p in proj.iterdir()) == ["thesis.tex"]
     assert (proj / "thesis.tex").read_text() == "precious"
 
 
@@ -573,3 +577,223 @@ def test_loaded_folders_hold_a_bounded_number_of_handles(tmp_path, beam1):
         files.write_design(beam1, tmp_path / f"d{i}", plot=False, update_latest=False)
     held = [k for k, v in files._LOADED.items() if v[0] is not None]
     assert len(held) <= files.MAX_HELD
+
+
+# ======================================================= issue 21: results never destroyed
+def _tree(folder):
+    """{relative path: bytes} of every file below ``folder`` (hidden ones included)."""
+    return {str(p.relative_to(folder)): p.read_bytes()
+            for p in sorted(folder.rglob("*")) if p.is_file()}
+
+
+def _reduced(runner, src, out):
+    r = runner.invoke(app, ["reduce", str(src), "--order", "8", "--out", str(out),
+                            "--no-plot"])
+    assert r.exit_code == 0, r.stderr
+    return out
+
+
+@pytest.fixture
+def kinds(tmp_path, written, runner):
+    """One folder of each kind phsdesign writes: a design, a reduced controller, a
+    folder of results (verify --out into a new folder), and a user's own folder."""
+    red = _reduced(runner, written, tmp_path / "red")
+    res = tmp_path / "res"
+    r = runner.invoke(app, ["verify", str(written), "--nc", "40", "--no-plot", "--out",
+                            str(res)])
+    assert r.exit_code == 0, r.stderr
+    user = tmp_path / "user"
+    user.mkdir()
+    (user / "thesis.tex").write_text("precious")
+    return {"design": written, "reduce": red, "results": res, "user": user}
+
+
+# a command that replaces a whole folder, and the kinds of folder it must refuse
+@pytest.mark.parametrize("command, target", [
+    ("reduce", "design"), ("reduce", "results"), ("reduce", "user"), ("reduce", "self"),
+    ("design", "reduce"), ("design", "results"), ("design", "user"),
+    ("paper", "design"), ("paper", "reduce"), ("paper", "user")])
+def test_a_command_replaces_only_a_folder_of_its_own_kind(runner, kinds, command, target,
+                                                          monkeypatch):
+    """reduce --out <a design> deleted the design, reduce X --out X its own source. A
+    command may replace only a folder it wrote, of its kind: anything else is exit 2
+    before the work (the work is made to fail loudly if it starts) and every file of
+    the folder stays as it was."""
+    from phsdesign import paper
+    from phsdesign.analysis import reduced
+    from phsdesign.synthesis import pipeline
+
+    def no_work(*a, **k):
+        raise AssertionError("the work started before the output was checked")
+
+    monkeypatch.setattr(reduced, "reference", no_work)
+    monkeypatch.setattr(pipeline, "design", no_work)
+    monkeypatch.setattr(paper, "run_tasks", no_work, raising=False)
+    folder = kinds["reduce"] if target == "self" else kinds[target]
+    before = _tree(folder)
+    if command == "reduce":
+        src = kinds["reduce"] if target == "self" else kinds["design"]
+        r = runner.invoke(app, ["reduce", str(src), "--order", "6", "--out", str(folder)])
+    elif command == "design":
+        r = design_cli(runner, BEAM, folder)
+    else:
+        r = runner.invoke(app, ["paper", "--out", str(folder)])
+    one_line(r, 2, "--out")
+    assert _tree(folder) == before
+
+
+def test_a_redesign_replaces_its_own_folder_after_every_other_command(runner, tmp_path,
+                                                                      written):
+    """robust's points/ made a later design into that folder refuse its own tool's
+    output: every subfolder phsdesign writes is marked as its own."""
+    for cmd in (["robust", str(written), "--samples", "2", "--nc", "40", "--jobs", "1",
+                 "--no-plot", "--out", str(written)],
+                ["verify", str(written), "--nc", "40", "--no-plot"],
+                ["discretize", str(BEAM), "--out", str(written)]):
+        r = runner.invoke(app, cmd)
+        assert r.exit_code == 0, (cmd, r.stderr)
+    assert (written / "points").is_dir()
+    r = design_cli(runner, BEAM, written)
+    assert r.exit_code == 0, r.stderr
+    assert not (written / "points").exists()  # the old design's results went with it
+
+
+def _set(folder, stem, payload):
+    """A result set of two files that must stay together."""
+    with files.ResultSet(folder) as rs:
+        files.atomic_write_text(rs.stage / f"{stem}.json", payload)
+        files.atomic_write_text(rs.stage / f"{stem}.csv", payload)
+    return rs
+
+
+def test_result_sets_published_meanwhile_are_kept(tmp_path, written):
+    """Two commands adding their sets to one folder: each publishes the folder as it
+    is then, plus its own set. Neither set is lost, and each is whole."""
+    before = _tree(written)
+    with files.ResultSet(written) as outer:
+        files.atomic_write_text(outer.stage / "a.json", "outer")
+        _set(written, "b", "inner")  # another command's set, published meanwhile
+        files.atomic_write_text(outer.stage / "b.json", "outer")  # the same name: last wins
+    after = _tree(written)
+    assert after["a.json"] == b"outer" and after["b.json"] == b"outer"
+    assert after["b.csv"] == b"inner"
+    assert {k: v for k, v in after.items() if k in before} == before
+    assert not list(tmp_path.glob(".*staging-*"))
+
+
+def test_a_set_is_not_published_into_a_folder_replaced_meanwhile(tmp_path, runner, written):
+    """digital on a reduced controller while reduce re-ran into its folder: the new
+    controller must not get the old one's controller_dt.npz. The guard that kept a
+    design's results out of a re-design's folder now holds for controller folders and
+    for every result set."""
+    red = _reduced(runner, written, tmp_path / "red")
+    src = files.load_source(red)  # what digital loads
+    cli = [sys.executable, "-m", "phsdesign"]
+    subprocess.run([*cli, "reduce", str(written), "--order", "6", "--out", str(red),
+                    "--no-plot"], check=True, capture_output=True)  # another process
+    before = _tree(red)
+    with pytest.raises(ConfigError, match="replaced"):
+        _set(src.folder, "digital", "old controller's")
+    assert _tree(red) == before
+    # and for a design folder loaded by verify, replaced by a re-design
+    _, _, _ = files.load_design_files(written)
+    subprocess.run([*cli, "design", str(BEAM), "--out", str(written), "--no-plot"],
+                   check=True, capture_output=True)
+    with pytest.raises(ConfigError, match="replaced"):
+        _set(written, "verify_nc200", "old design's")
+    assert not (written / "verify_nc200.json").exists()
+
+
+def test_an_interrupted_set_leaves_the_folder_as_it_was(tmp_path, written):
+    before = _tree(written)
+    with pytest.raises(KeyboardInterrupt), files.ResultSet(written) as rs:
+        files.atomic_write_text(rs.stage / "digital.json", "half")
+        raise KeyboardInterrupt
+    assert _tree(written) == before
+    assert not list(tmp_path.glob(".*staging-*"))
+
+
+_KILL_DIGITAL = """
+import os, sys
+from pathlib import Path
+from phsdesign import files
+folder, payload = Path(sys.argv[1]), sys.argv[2]
+while True:  # result sets until killed: each is two files that must agree
+    with files.ResultSet(folder) as rs:
+        files.atomic_write_text(rs.stage / "controller_dt.npz", payload)
+        print("staged", flush=True)
+        files.atomic_write_text(rs.stage / "digital.json", payload)
+"""
+
+
+def test_two_writers_and_sigkill_leave_whole_sets(tmp_path, written):
+    """Two `digital` runs into one folder left digital.json of one and
+    controller_dt.npz of the other; SIGKILL left a new controller_dt.npz beside an old
+    digital.json. Two processes publish sets into one folder, both are killed at some
+    moment: the two files always come from one run."""
+    import signal
+
+    script = tmp_path / "w.py"
+    script.write_text(_KILL_DIGITAL)
+    for rnd in range(3):
+        procs = [subprocess.Popen([sys.executable, str(script), str(written), f"{who}{rnd}"],
+                                  stdout=subprocess.PIPE, text=True) for who in "ab"]
+        for p in procs:  # each has staged at least one set
+            assert p.stdout.readline().strip() == "staged"
+        for _ in range(rnd * 3):
+            procs[rnd % 2].stdout.readline()
+        for p in procs:
+            p.send_signal(signal.SIGKILL)
+            p.wait()
+        a, b = written / "controller_dt.npz", written / "digital.json"
+        if a.exists() or b.exists():
+            assert a.read_text() == b.read_text()
+        assert "design.npz" in _tree(written)
+
+
+# ======================================================= issue 21: refused writes nothing
+@pytest.mark.parametrize("args", [
+    ["exact", str(BEAM), "--band", "0"],
+    ["verify", "{design}", "--config", str(ROOT / "configs" / "wave.yaml")],
+    ["robust", "{design}", "--nc", "81", "--samples", "2"],
+    ["robust", "{design}", "--damping", "1e-7:1e300", "--samples", "2", "--jobs", "1"],
+    ["sweep", str(BEAM), "--grid", "design.no_such_key=1,2"],
+    ["sweep", str(BEAM), "--grid", "design.R_c=1,2", "--verify-nc", "7"],
+    ["simulate", "{design}", "--t-end", "-1"],
+    ["digital", "{design}", "--dt", "-1"],
+    ["reduce", "{design}", "--order", "0"],
+    ["discretize", str(BEAM), "--nc", "7"],
+])
+def test_a_refused_command_writes_nothing(runner, tmp_path, written, args, monkeypatch):
+    """exact --band 0 --out X (and its siblings) created an empty X; robust --damping
+    1e-7:1e300 left points/; a sweep with an unknown key created its folder, and
+    --verify-nc 7 ran the whole grid before marking every point invalid. A refused
+    command is exit 2 before the work and leaves nothing behind."""
+    from phsdesign.batch import executor, robust, sweep
+
+    for mod in (executor, robust, sweep):
+        monkeypatch.setattr(mod, "run_tasks", lambda *a, **k: pytest.fail("work started"))
+    monkeypatch.chdir(tmp_path)
+    out = tmp_path / "new" / "X"
+    args = [a.replace("{design}", str(written)) for a in args]
+    before = sorted(p.name for p in tmp_path.iterdir())
+    one_line(runner.invoke(app, [*args, "--out", str(out)]), 2)
+    assert not out.parent.exists()
+    assert sorted(p.name for p in tmp_path.iterdir()) == before
+
+
+def test_duplicate_variable_names_are_named(tmp_path):
+    cfg = write_config(tmp_path, """
+        name: g
+        plant:
+          model: general
+          variables: [q, q]
+          kinds: [strain, momentum]
+          P1: [[0, 1], [1, 0]]
+          P0: [[0, 0], [0, 0]]
+          G0: [[0, 0], [0, 0]]
+          L: [1, 1]
+          boundary: {left: fixed, right: [q]}
+        """)
+    with pytest.raises(ConfigError, match=r"plant\.variables.*duplicate|duplicate.*'q'"):
+        load_config(cfg)

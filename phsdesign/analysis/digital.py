@@ -280,16 +280,19 @@ def write_digital(res: DigitalResult, out, plot: bool = True, mat: bool = False)
     from .. import files as io
     from ..controller import mat_arrays
 
-    out = Path(out)
     b = res.best
-    files = {"controller": io.save_npz(out / "controller_dt.npz", b.controller.arrays())}
-    if mat:
-        files["mat"] = io.save_mat(out / "controller_dt.mat", mat_arrays(b.controller))
 
     def figures():
         from .. import plots
 
         return {"digital": plots.digital_figure(res)}
 
-    return io.write_result_set(out, "digital", res.config, res.summary(), res.timings, files,
-                               figures if plot else None)
+    # one unit: controller_dt.npz never beside another run's digital.json
+    with io.ResultSet(Path(out)) as rs:
+        st = rs.stage
+        files = {"controller": io.save_npz(st / "controller_dt.npz", b.controller.arrays())}
+        if mat:
+            files["mat"] = io.save_mat(st / "controller_dt.mat", mat_arrays(b.controller))
+        files = io.write_result_set(st, "digital", res.config, res.summary(), res.timings,
+                                    files, figures if plot else None)
+    return rs.final(files)

@@ -461,13 +461,13 @@ def write_result(res: ExactResult, out, plot: bool = True) -> dict:
     """exact.json, exact.npz and the figures into ``out``."""
     from .. import files as io
 
-    out = Path(out)
-    files = {"npz": io.save_npz(out / "exact.npz", res.arrays())}
-
     def figures():
         from .. import plots
 
         return plots.exact_figures(res)
 
-    return io.write_result_set(out, "exact", res.config, res.summary(), res.timings, files,
-                               figures if plot else None)
+    with io.ResultSet(out) as rs:  # one unit
+        files = {"npz": io.save_npz(rs.stage / "exact.npz", res.arrays())}
+        files = io.write_result_set(rs.stage, "exact", res.config, res.summary(),
+                                    res.timings, files, figures if plot else None)
+    return rs.final(files)

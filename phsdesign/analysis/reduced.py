@@ -235,7 +235,7 @@ def write_reduction(res: ReduceResult, out, plot: bool = True, mat: bool = False
         return {"reduce": plots.reduce_figure(res)}
 
     # one unit, as a design folder: a re-run replaces the folder whole
-    with io.FolderTransaction(out) as tx:
+    with io.FolderTransaction(out, kind="reduce") as tx:
         st = tx.stage
         files = {"controller": io.save_npz(st / "controller.npz", c.arrays())}
         if mat:
@@ -258,8 +258,6 @@ def sweep_csv(rows) -> str:
 def write_sweep(rows, ref: Reference, out, plot: bool = True, timings=None) -> dict:
     from .. import files as io
 
-    out = Path(out)
-    files = {"csv": io.atomic_write_text(out / "reduce_sweep.csv", sweep_csv(rows))}
     clean = [{k: v for k, v in r.items() if not k.startswith("_") and k != "passivity"}
              for r in rows]
     summary = {"controller": ref.full.summary(), "plant_n_c": ref.plant.n,
@@ -270,5 +268,8 @@ def write_sweep(rows, ref: Reference, out, plot: bool = True, timings=None) -> d
 
         return {"reduce_sweep": plots.reduce_sweep_figure(rows, ref)}
 
-    return io.write_result_set(out, "reduce_sweep", ref.config, summary, timings or {},
-                               files, figures if plot else None)
+    with io.ResultSet(Path(out)) as rs:  # one unit
+        files = {"csv": io.atomic_write_text(rs.stage / "reduce_sweep.csv", sweep_csv(rows))}
+        files = io.write_result_set(rs.stage, "reduce_sweep", ref.config, summary,
+                                    timings or {}, files, figures if plot else None)
+    return rs.final(files)

@@ -749,32 +749,34 @@ def write_simulation(sims, out, cfg: dict, plot: bool = True, extra: dict | None
     out = Path(out)
     suffix = io.result_suffix(out, cfg, source)
     stem = output_stem(s0.scenario) + suffix
-    files = {"npz": io.save_npz(out / f"{stem}.npz", s0.arrays())}
-    cfg_path = io.save_config_beside(out, cfg, stem)
-    timings = dict(s0.timings)
-    if plot:
-        from .. import plots
+    with io.ResultSet(out) as rs:  # one unit: npz, json, figures, config
+        st = rs.stage
+        files = {"npz": io.save_npz(st / f"{stem}.npz", s0.arrays())}
+        cfg_path = io.save_config_beside(st, cfg, stem)
+        timings = dict(s0.timings)
+        if plot:
+            from .. import plots
 
-        t0 = time.perf_counter()
-        names = FIGURES if s0.scenario.label == "paper" else ("deformation",)
-        names = [k for k in names if (k not in NEEDS_OBSERVER or s0.observer)
-                 and (k not in NEEDS_MODEL or s0.model is not None)]
-        for name in names:
-            fn = getattr(plots, name)
-            fig = fn(sims) if name in ("tip_displacement", "observer_error",
-                                       "approximation_error") else fn(s0)
-            files[name] = io.save_figure(fig, out / f"{name}{suffix}.png")
-        timings["plot"] = time.perf_counter() - t0
-    summary = s0.summary()
-    summary["timings_s"] = timings
-    if len(sims) > 1:
-        summary["compare"] = [s.summary() for s in sims[1:]]
-    summary.update(extra or {})
-    summary["plant_config"] = cfg_path.name
-    prov = io.provenance(cfg, timings)
-    summary.update({"config_hash": prov["config_hash"], "versions": prov["versions"]})
-    files["json"] = io.save_json(out / f"{stem}.json", summary)
-    return files
+            t0 = time.perf_counter()
+            names = FIGURES if s0.scenario.label == "paper" else ("deformation",)
+            names = [k for k in names if (k not in NEEDS_OBSERVER or s0.observer)
+                     and (k not in NEEDS_MODEL or s0.model is not None)]
+            for name in names:
+                fn = getattr(plots, name)
+                fig = fn(sims) if name in ("tip_displacement", "observer_error",
+                                           "approximation_error") else fn(s0)
+                files[name] = io.save_figure(fig, st / f"{name}{suffix}.png")
+            timings["plot"] = time.perf_counter() - t0
+        summary = s0.summary()
+        summary["timings_s"] = timings
+        if len(sims) > 1:
+            summary["compare"] = [s.summary() for s in sims[1:]]
+        summary.update(extra or {})
+        summary["plant_config"] = cfg_path.name
+        prov = io.provenance(cfg, timings)
+        summary.update({"config_hash": prov["config_hash"], "versions": prov["versions"]})
+        files["json"] = io.save_json(st / f"{stem}.json", summary)
+    return rs.final(files)
 
 
 def same_plant(cfg: dict, other: dict | None, where: str) -> None:

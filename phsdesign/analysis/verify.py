@@ -640,15 +640,17 @@ def write_result(res: VerifyResult, out=None, plot: bool = True) -> dict:
         raise ConfigError("--out", "an output folder (the controller has no folder)",
                           "nothing")
     stem = f"verify_nc{res.n_c}{io.result_suffix(out, res.config, res.source)}"
-    files = {"npz": io.save_npz(out / f"{stem}.npz", res.arrays())}
 
     def figures():
         from .. import plots
 
         return {stem: plots.verify_eigenvalues(res)}
 
-    return io.write_result_set(out, stem, res.config, res.summary(), res.timings, files,
-                               figures if plot else None)
+    with io.ResultSet(out) as rs:  # one unit: npz, json, png and the config beside
+        files = {"npz": io.save_npz(rs.stage / f"{stem}.npz", res.arrays())}
+        files = io.write_result_set(rs.stage, stem, res.config, res.summary(), res.timings,
+                                    files, figures if plot else None)
+    return rs.final(files)
 
 
 def write_sweep(results, out=None, plot: bool = True) -> dict:
@@ -661,7 +663,6 @@ def write_sweep(results, out=None, plot: bool = True) -> dict:
         raise ConfigError("--out", "an output folder (the controller has no folder)",
                           "nothing")
     stem = f"verify_sweep{io.result_suffix(out, r0.config, r0.source)}"
-    files = {"npz": io.save_npz(out / f"{stem}.npz", sweep_arrays(results))}
     timings = {"verify": float(sum(sum(r.timings.values()) for r in results))}
 
     def figures():
@@ -669,5 +670,8 @@ def write_sweep(results, out=None, plot: bool = True) -> dict:
 
         return {stem: plots.abscissa_sweep(results)}
 
-    return io.write_result_set(out, stem, r0.config, sweep_summary(results), timings, files,
-                               figures if plot else None)
+    with io.ResultSet(out) as rs:
+        files = {"npz": io.save_npz(rs.stage / f"{stem}.npz", sweep_arrays(results))}
+        files = io.write_result_set(rs.stage, stem, r0.config, sweep_summary(results),
+                                    timings, files, figures if plot else None)
+    return rs.final(files)

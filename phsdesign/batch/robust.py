@@ -27,6 +27,7 @@ from pathlib import Path
 import numpy as np
 
 from ..analysis import robust as R
+from ..errors import ConfigError
 from ..spec import config as config_mod
 from .executor import Interrupted, run_tasks
 
@@ -62,7 +63,8 @@ def _task(cfg, spec, i, controllers, design_cfg, points_dir, key, force):
     design_model = config_mod.build_plant(design_cfg) if design_cfg is not None else None
     rows = R.evaluate(cfg, sample, controllers, spec, design_model)
     res = {"sample": {k: v for k, v in sample.items() if k != "overrides"}, "rows": rows}
-    io.save_json(target, res)
+    with io.folder_lock(target.parent.parent, exclusive=False):  # not during a swap
+        io.save_json(target, res)
     return res
 
 
@@ -121,6 +123,7 @@ def run_robust(source, spec: R.RobustSpec, out, baseline=None, config=None, over
     are written at once (module docstring) and the KeyboardInterrupt
     (:class:`~phsdesign.batch.executor.Interrupted`, its ``result`` the partial
     RobustResult) is raised again."""
+    from .. import files as io
     from ..analysis.verify import baseline_controller, check_size, plant_config
     from ..controller import check_ports
     from ..files import as_source
@@ -136,10 +139,13 @@ def run_robust(source, spec: R.RobustSpec, out, baseline=None, config=None, over
     if baseline is not None:
         bl, _ = baseline_controller(src, cfg, baseline)
         controllers["lqg" if bl.kind == "lqg" else "baseline"] = bl
+    if spec.damping is not None and spec.damping[1] > config_mod.MAX_PARAMETER:
+        raise ConfigError("--damping", f"retardation times at most "
+                          f"{config_mod.MAX_PARAMETER:g} s (the bound of "
+                          "plant.damping)", f"TAU_HI = {spec.damping[1]:g}")
     R.draw(cfg, spec, 0)  # bad damping/profile input fails here, not in a worker
     out = Path(out)
-    points = out / "points"
-    points.mkdir(parents=True, exist_ok=True)
+    points = io.make_subfolder(out / "points")
     fps = {k: _fingerprint(c) for k, c in controllers.items()}
     design_cfg = src.config if src.design_model is not None else None
     args = [(cfg, spec, i, controllers, design_cfg, str(points),
@@ -207,15 +213,16 @@ def csv_text(res: RobustResult) -> str:
 def write_robust(res: RobustResult, out, plot: bool = True) -> dict:
     from .. import files as io
 
-    out = Path(out)
-    if not res.complete:  # an earlier run's figure would not match the partial table
-        (out / "robust.png").unlink(missing_ok=True)
-    files = {"csv": io.atomic_write_text(out / "robust.csv", csv_text(res))}
-
     def figures():
         from .. import plots
 
         return {"robust": plots.robust_figure(res)}
 
-    return io.write_result_set(out, "robust", res.config, res.summary(), res.timings, files,
-                               figures if plot else None)
+    with io.ResultSet(Path(out)) as rs:  # one unit (points/ is kept as it is)
+        st = rs.stage
+        if not res.complete:  # an earlier run's figure would not match the partial table
+            (st / "robust.png").unlink(missing_ok=True)
+        files = {"csv": io.atomic_write_text(st / "robust.csv", csv_text(res))}
+        files = io.write_result_set(st, "robust", res.config, res.summary(), res.timings,
+                                    files, figures if plot else None)
+    return rs.final(files)

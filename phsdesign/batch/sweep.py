@@ -167,7 +167,8 @@ def run_point(config_path: str, overrides: dict, verify_nc, points_dir: str,
         row.update(status="error", reason=f"{type(exc).__name__}: {exc}")
     row["wall_time_s"] = time.perf_counter() - t0
     row["skipped"] = False
-    io.save_json(target, row)
+    with io.folder_lock(target.parent.parent, exclusive=False):  # not during a swap
+        io.save_json(target, row)
     return row
 
 
@@ -246,6 +247,8 @@ def estimate(spec: SweepSpec, jobs: int | None = None):
     limits.check_count(n_points, limits.MAX_POINTS, "--grid", "grid points")
     base_cfg = config_mod.load_config(spec.config)
     base = base_cfg["plant"]["n_c"]
+    if spec.verify_nc:  # a size no point can verify is refused now, not at every point
+        config_mod.check_plant_size(base_cfg["plant"], spec.verify_nc, "--verify-nc")
     worst = None
     for p in spec.points():
         n = p.get("plant.n_c", base)
@@ -268,10 +271,11 @@ def run_sweep(spec: SweepSpec, out, jobs: int | None = None, force: bool = False
     ``executor``: ``process`` (concurrent.futures, ``jobs`` processes, default the number
     of cores) or ``dask`` (an existing cluster at ``scheduler``, or a LocalCluster).
     """
+    from .. import files as io
+
     out = Path(out)
-    points_dir = out / "points"
-    points_dir.mkdir(parents=True, exist_ok=True)
-    validate_grid_keys(spec)
+    validate_grid_keys(spec)  # before anything is written
+    points_dir = io.make_subfolder(out / "points")
     pts = spec.points()
     args = [(str(spec.config), p, spec.verify_nc, str(points_dir), force) for p in pts]
     t0 = time.perf_counter()
@@ -301,26 +305,26 @@ def write_outputs(res: SweepResult, out: Path, heatmaps: bool = True):
     w.writerow(keys + list(CSV_FIELDS))
     for r in res.rows:
         w.writerow([r["params"].get(k) for k in keys] + [_fmt(r.get(f)) for f in CSV_FIELDS])
-    io.atomic_write_text(out / "sweep.csv", buf.getvalue())
     summary = {"config": str(res.spec.config), "grid": res.spec.grid,
                "verify_nc": res.spec.verify_nc, "complete": res.complete,
                "points_total": len(res.spec.points()), "counts": res.counts,
                "wall_time_s": res.wall_time_s, "versions": io.package_versions(),
                "points": res.rows}
-    io.save_json(out / "sweep.json", summary)
-    io.save_config(out / "config.yaml", config_mod.load_config(res.spec.config))
-    if not heatmaps:
+    with io.ResultSet(out) as rs:  # one unit (points/ is kept as it is)
+        st = rs.stage
+        io.atomic_write_text(st / "sweep.csv", buf.getvalue())
+        io.save_json(st / "sweep.json", summary)
+        io.save_config(st / "config.yaml", config_mod.load_config(res.spec.config))
         for metric in ("margin", "observer_decay_rate"):
-            (out / f"sweep_{metric}.png").unlink(missing_ok=True)
-        return
-    if len([k for k in keys if len(res.spec.grid[k]) > 1]) >= 1:
-        from .. import plots
+            (st / f"sweep_{metric}.png").unlink(missing_ok=True)
+        if heatmaps and len([k for k in keys if len(res.spec.grid[k]) > 1]) >= 1:
+            from .. import plots
 
-        for metric in ("margin", "observer_decay_rate"):
-            if metric == "margin" and not res.spec.verify_nc:
-                continue
-            fig = plots.sweep_heatmap(res, metric)
-            io.save_figure(fig, out / f"sweep_{metric}.png")
+            for metric in ("margin", "observer_decay_rate"):
+                if metric == "margin" and not res.spec.verify_nc:
+                    continue
+                fig = plots.sweep_heatmap(res, metric)
+                io.save_figure(fig, st / f"sweep_{metric}.png")
 
 
 def _fmt(v):

@@ -40,8 +40,9 @@ def discretize(
     P = build_plant(cfg, n)
     # beside a design, the design's config.yaml stays; this plant's goes to
     # plant_config.yaml when it differs
-    io.save_config_beside(outdir, cfg, "plant")
-    path = io.save_npz(outdir / "plant.npz", P.arrays())
+    with io.ResultSet(outdir, kind="design") as rs:  # a design folder, holding a plant
+        io.save_config_beside(rs.stage, cfg, "plant")
+        path = rs.final({"npz": io.save_npz(rs.stage / "plant.npz", P.arrays())})["npz"]
     s = plant_summary(P)
     if P.basis is None:
         grid = f"({P.N} elements x {P.pde.n} variables), h = {P.h:.6g}"

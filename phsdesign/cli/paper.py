@@ -25,7 +25,7 @@ def paper(
     from ..paper import reproduce
 
     t0 = time.perf_counter()
-    files.check_output_dir(out)
+    files.check_replaceable_dir(out, "paper")
     if jobs is not None:
         from ..batch.executor import check_jobs
 

@@ -11,6 +11,17 @@ from ..errors import ConfigError
 from ._common import ConfigOpt, ForceOpt, PlantSetOpt, command, progress, say
 
 
+def _check_target(outdir: Path, src, key: str):
+    """A reduction's folder: new, empty or a reduced controller's (it is replaced
+    whole), and not the folder of its own source."""
+    from .. import files
+
+    if src.folder is not None and outdir.resolve() == Path(src.folder).resolve():
+        raise ConfigError(key, "a folder other than the controller's own (the reduction "
+                          "would replace its own source)", repr(str(outdir)))
+    files.check_replaceable_dir(outdir, "reduce", key)
+
+
 @command()
 def reduce(
     controller: Path | None = typer.Argument(None, help="Design folder, design.npz or "
@@ -59,10 +70,15 @@ def reduce(
     if method != "all" and method not in METHODS:
         raise ConfigError("--method", f"one of {list(METHODS)} (or 'all' with --sweep)",
                           repr(method))
-    if out is not None:
-        files.check_output_dir(out)
+    if out is not None:  # before the work; a reduction writes a whole folder of its own
+        (files.check_output_dir(out) if sweep_ is not None else
+         files.check_replaceable_dir(out, "reduce"))
     src = files.load_source(controller)
     ctrl = src.controller
+    if sweep_ is None and (out is not None or order is not None):
+        _check_target(Path(out) if out is not None else
+                      Path("results") / f"{ctrl.name}-{method}-r{order}", src,
+                      "--out" if out is not None else "the default output folder")
     check_reducible(ctrl, order if order is not None else ctrl.m)
     orders = R.parse_orders(sweep_) if sweep_ is not None else []
     cfg = plant_config(src, config, set_ or ())
@@ -106,6 +122,8 @@ def reduce(
     m = res.measures
     r = res.reduction.order
     outdir = Path(out) if out else Path("results") / f"{name}-{method}-r{r}"
+    if out is None and order is None:  # --tolerance: the order, and the name, are known now
+        _check_target(outdir, src, "the default output folder")
     written = R.write_reduction(res, outdir, plot=not no_plot, mat=mat)
     if tolerance is not None:
         say(f"smallest order within {tolerance:g}: {r} (tried {len(res.search)})")

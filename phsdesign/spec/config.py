@@ -506,6 +506,11 @@ def _resolve_general(raw, d):
     vars_ = raw["variables"]
     if not isinstance(vars_, list) or not vars_ or not all(isinstance(v, str) for v in vars_):
         raise ConfigError("plant.variables", "a list of variable names", repr(vars_))
+    dup = sorted({v for v in vars_ if vars_.count(v) > 1})
+    if dup:
+        raise ConfigError("plant.variables", "distinct variable names (ports and "
+                          "boundary conditions refer to them by name)",
+                          f"duplicate {dup[0]!r} in {vars_!r}")
     n = len(vars_)
     kinds = raw["kinds"]
     if not isinstance(kinds, list) or len(kinds) != n or any(
