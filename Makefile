@@ -16,6 +16,8 @@ help:
 	@echo "make demo      - create $(VENV), install, run 'phsdesign design configs/beam.yaml'"
 	@echo "make test      - install the test dependencies and run the fast test suite"
 	@echo "make test-all  - also run the slow tests (-m slow)"
+	@echo "make test-matrix - the fast suite on every Python >= 3.10 found here, each in .venv-matrix/<version>/"
+	@echo "                 (SMOKE=1: only the smoke subset, -m smoke; PYTHONS='PATH ...': more interpreters)"
 	@echo "make fuzz      - the hypothesis fuzz suite (tests/test_fuzz.py) with 50x the examples"
 	@echo "make sweep     - run every shipped sweep (configs/sweeps/*.yaml) into results/sweeps/"
 	@echo "make bench     - benchmark table (medians over repeated runs)"
@@ -38,6 +40,12 @@ test: $(STAMP)
 
 test-all: $(STAMP)
 	$(BIN)/python -m pytest -q -m "slow or not slow"
+
+# the suite on every Python >= 3.10 found (pyenv's, /usr/bin/python3, python3.1x on PATH),
+# each in a venv of its own made once; one line per interpreter at the end (.ci/test_matrix.py)
+.PHONY: test-matrix
+test-matrix:
+	$(PYTHON) .ci/test_matrix.py $(if $(filter 1 true yes,$(SMOKE)),--smoke,) $(foreach p,$(PYTHONS),--python $(p))
 
 # the fuzz suite with many more (randomly seeded) examples than `make test` runs
 fuzz: $(STAMP)

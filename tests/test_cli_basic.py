@@ -37,6 +37,7 @@ def test_version(runner):
     assert metadata.version("phsdesign") == phsdesign.__version__
 
 
+@pytest.mark.smoke
 def test_console_script():
     """`pip install` puts a `phsdesign` entry point next to the interpreter."""
     exe = Path(sys.executable).parent / "phsdesign"

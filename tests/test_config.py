@@ -125,6 +125,7 @@ def assert_one_line_error(result, key, *fragments, status=2):
     assert result.stdout == ""
 
 
+@pytest.mark.smoke
 @pytest.mark.parametrize("command, text, key, fragment",
                          [c[1:] for c in BAD_INPUTS], ids=[c[0] for c in BAD_INPUTS])
 def test_bad_input_gives_one_line_and_status_2(runner, tmp_path, command, text, key, fragment):
@@ -410,6 +411,7 @@ def test_weight_matrix_rejects(value, definite, fragment):
     assert fragment in str(exc.value)
 
 
+@pytest.mark.smoke
 @pytest.mark.parametrize("text", ["z\x00", "\x00", "1 + z\x00 * 2"])
 def test_expression_with_a_nul_byte_is_bad_input_on_every_python(text):
     """ast.parse raises ValueError for a NUL byte on Python 3.11.2 (Debian's python3)

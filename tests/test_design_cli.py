@@ -136,6 +136,7 @@ def test_shipped_config_outputs(config, tmp_path):
     assert len(text.strip().splitlines()) <= 8
 
 
+@pytest.mark.smoke
 def test_default_output_folder(tmp_path):
     """Without --out the files go to results/<config name>/ of the working directory."""
     res = run(BEAM, "--no-plot")

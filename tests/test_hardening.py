@@ -186,6 +186,7 @@ def test_merge_keys_are_not_duplicates():
     assert data["other"] == {"x": 1, "y": 3}
 
 
+@pytest.mark.smoke
 @pytest.mark.parametrize("text, value", [
     ("0120", 120), ("1:20", "1:20"), ("0o17", 15), ("0x1F", 31), ("-7", -7),
     ("1e-5", 1e-5), ("3.", 3.0), (".5", 0.5), ("-1.5E3", -1500.0), ("yes", "yes"),
@@ -342,6 +343,7 @@ def test_json_on_every_command(runner, tmp_path, written):
     assert str(out / "design.npz") in doc["files"]  # the published path, not the staging one
 
 
+@pytest.mark.smoke
 def test_json_error(runner, tmp_path):
     cfg = write_config(tmp_path, "plant:\n  n_c: 81\n")
     r = runner.invoke(app, ["design", str(cfg), "--out", str(tmp_path / "o"), "--json"])

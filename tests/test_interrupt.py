@@ -2,11 +2,15 @@
 worker process outlives the main process, whether it is interrupted or killed.
 
 Each test starts the real command (the ``phsdesign`` script) in a subprocess, waits
-until at least one result file exists (the run is then in its worker pool), signals
-the main process and checks, through /proc, that every worker seen before the signal
-is gone within a few seconds. The points are slow enough (a refined verification of
-about 1 s each, eight of them on two workers) that the run is still going when the
-signal arrives; the assertions say so when it was not.
+until at least one result file exists (the run is then in its worker pool), freezes
+the workers (SIGSTOP) so that the results stored at that moment are all there will
+ever be unless the run goes on, signals the main process, lets the workers go on
+once the main process has terminated them (SIGTERM pending), and checks, through
+/proc, that every worker is gone and no task finished after the signal.
+
+Nothing is judged by the clock (issue 21: a 5 s limit from SIGINT to exit failed on a
+loaded machine): every wait is for an event (a file, a process state, a pending
+signal, an exit); :data:`HANG_S` only stops a hung run from hanging the suite.
 """
 
 from __future__ import annotations
@@ -108,53 +112,114 @@ def _alive(pid, start):
     return st is not None and st[2] == start and st[1] not in "ZX"
 
 
-def _wait_for(cond, timeout, what, run=None):
-    t_end = time.monotonic() + timeout
+#: A wait that has seen no event for this long fails: a safety net for a hung run,
+#: never the verdict of a test (the runs take seconds).
+HANG_S = 600
+
+
+def _wait_for(cond, what, run=None):
+    """Wait for the event ``cond``; fail if ``run`` ends first."""
+    t_end = time.monotonic() + HANG_S
     while not cond():
         if run is not None and run.poll() is not None:
             pytest.fail(f"the run ended (status {run.poll()}) before {what}:\n"
                         f"{run.stderr}")
         if time.monotonic() > t_end:
-            pytest.fail(f"no {what} within {timeout} s")
+            pytest.fail(f"hung: no {what} after {HANG_S} s")
         time.sleep(0.02)
 
 
+def _cmdline(pid):
+    try:
+        return Path(f"/proc/{pid}/cmdline").read_bytes()
+    except OSError:
+        return None
+
+
 def _until_running(run, points, min_workers=2):
-    """Wait for a finished point and the worker processes; return the workers."""
-    _wait_for(lambda: any(points.glob("*.json")), 60, "finished point", run)
-    _wait_for(lambda: len(_children(run.pid)) >= min_workers, 10, "workers", run)
-    run.kids = _children(run.pid)
+    """Wait for a finished point and the worker processes; return the workers (the
+    forked children: same command line as the main process)."""
+    _wait_for(lambda: any(points.glob("*.json")), "finished point", run)
+    me = _cmdline(run.pid)
+
+    def workers():
+        return {p: s for p, s in _children(run.pid).items() if _cmdline(p) == me}
+
+    _wait_for(lambda: len(workers()) >= min_workers, "workers", run)
+    run.kids = workers()
     return run.kids
 
 
-def _gone_within(kids, timeout):
-    """Seconds until the last of ``kids`` is gone (fails after ``timeout``)."""
-    t0 = time.monotonic()
-    _wait_for(lambda: not any(_alive(p, s) for p, s in kids.items()), timeout,
+def _signal_alive(kids, sig):
+    for p, s in kids.items():
+        if _alive(p, s):
+            try:
+                os.kill(p, sig)
+            except ProcessLookupError:
+                pass
+
+
+def _state(pid):
+    st = _stat(pid)
+    return st[1] if st else "X"
+
+
+def _pending(pid, sig) -> bool:
+    """``sig`` is pending for process ``pid`` (/proc/<pid>/status SigPnd, ShdPnd)."""
+    try:
+        text = Path(f"/proc/{pid}/status").read_text()
+    except OSError:
+        return False
+    masks = [int(ln.split()[1], 16) for ln in text.splitlines()
+             if ln.startswith(("SigPnd:", "ShdPnd:"))]
+    return any(m >> (sig - 1) & 1 for m in masks)
+
+
+def _freeze(kids):
+    """SIGSTOP the workers and wait until each is stopped (or gone)."""
+    _signal_alive(kids, signal.SIGSTOP)
+    _wait_for(lambda: all(not _alive(p, s) or _state(p) == "T" for p, s in kids.items()),
+              "stopped workers")
+
+
+def _stored(points):
+    return {p.name for p in points.glob("*.json")}
+
+
+def _gone(kids):
+    """Wait until every one of ``kids`` is gone (exited, or a zombie)."""
+    _wait_for(lambda: not any(_alive(p, s) for p, s in kids.items()),
               "end of the workers " + str(sorted(p for p, s in kids.items() if _alive(p, s))))
-    return time.monotonic() - t0
 
 
-def _sigint(run, timeout=5):
-    """Seconds from SIGINT to the exit of the main process, and its stderr."""
+def _sigint(run, kids, points):
+    """SIGINT to the main process while its workers are frozen: wait until it has
+    terminated them (SIGTERM pending, or killed), let them go on (they die of the
+    SIGTERM), wait for its exit. Returns (status, stderr, results stored at the
+    signal, seconds from the signal to the exit (for the record only))."""
+    at_signal = _stored(points)
     t0 = time.monotonic()
     os.kill(run.pid, signal.SIGINT)
-    try:
-        run.proc.wait(timeout)
-    except subprocess.TimeoutExpired:
-        pytest.fail(f"still running {timeout} s after SIGINT:\n{run.stderr}")
-    return time.monotonic() - t0, run.stderr
+    _wait_for(lambda: all(not _alive(p, s) or _pending(p, signal.SIGTERM)
+                          for p, s in kids.items()), "SIGTERM to the workers", run)
+    _signal_alive(kids, signal.SIGCONT)
+    _wait_for(lambda: run.poll() is not None, "exit after SIGINT")
+    return run.poll(), run.stderr, at_signal, time.monotonic() - t0
 
 
 def test_sigint_stops_sweep_and_keeps_finished_points(tmp_path, start):
     out = tmp_path / "sw"
     run = start([*SWEEP, "--out", str(out)], tmp_path)
     kids = _until_running(run, out / "points")
-    dt, err = _sigint(run)
-    assert run.poll() == 130, err
+    _freeze(kids)
+    rc, err, at_signal, dt = _sigint(run, kids, out / "points")
+    print(f"SIGINT to exit: {dt:.2f} s")
+    assert rc == 130, err
     assert "interrupted" in err and "Traceback" not in err
-    assert dt < 3, f"{dt:.1f} s from SIGINT to exit"
-    _gone_within(kids, 3)
+    _gone(kids)
+    # stopped at once: no task finished after the signal (the running ones were
+    # terminated, the queued ones never started)
+    assert _stored(out / "points") == at_signal
     rows = list(csv.DictReader((out / "sweep.csv").open()))
     js = json.loads((out / "sweep.json").read_text())
     assert js["complete"] is False and js["points_total"] == 8
@@ -177,11 +242,15 @@ def test_sigkill_of_sweep_leaves_no_workers(tmp_path, start):
     out = tmp_path / "sw"
     run = start([*SWEEP, "--out", str(out)], tmp_path)
     kids = _until_running(run, out / "points")
+    _freeze(kids)
+    at_kill = _stored(out / "points")
     run.proc.kill()
-    run.proc.wait(5)
-    # the workers were busy (a point takes about 1 s): they must not finish it
-    dt = _gone_within(kids, 3)
-    assert dt < 3
+    run.proc.wait()
+    # the workers were busy: they die with the main process (PR_SET_PDEATHSIG kills
+    # even a stopped one), or at the latest by their watchdog once they go on
+    _signal_alive(kids, signal.SIGCONT)
+    _gone(kids)
+    assert _stored(out / "points") == at_kill  # none finished its task
     assert not (out / "sweep.csv").exists()
 
 
@@ -199,11 +268,13 @@ def test_sigint_stops_robust_and_keeps_finished_samples(tmp_path, design_dir, st
     run = start(["robust", str(design_dir), "--samples", "40", "--nc", "600",
                    "--baseline", "lqg", "--jobs", "2", "--out", str(out)], tmp_path)
     kids = _until_running(run, out / "points")
-    dt, err = _sigint(run)
-    assert run.poll() == 130, err
+    _freeze(kids)
+    rc, err, at_signal, dt = _sigint(run, kids, out / "points")
+    print(f"SIGINT to exit: {dt:.2f} s")
+    assert rc == 130, err
     assert "interrupted" in err and "Traceback" not in err
-    assert dt < 3, f"{dt:.1f} s from SIGINT to exit"
-    _gone_within(kids, 3)
+    _gone(kids)
+    assert _stored(out / "points") == at_signal  # stopped at once
     stored = list((out / "points").glob("*.json"))
     assert 1 <= len(stored) < 40
     js = json.loads((out / "robust.json").read_text())

@@ -295,6 +295,7 @@ def in_tmp(tmp_path):
         os.chdir(old)
 
 
+@pytest.mark.smoke
 def test_cli_latest_design_contract(in_tmp, small_wave):
     folder = in_tmp / "results" / "wave20"
     io.write_design(small_wave, folder, plot=False)  # also records the latest design

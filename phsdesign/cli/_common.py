@@ -5,7 +5,14 @@ Exit status: 0 success, 1 a verdict says unstable / not certified, 2 bad input
 (ConfigError), 3 a mathematical assumption or a solver failed (AssumptionError,
 SolverError, a LinAlgError of a solver), 4 an internal error (a bug in phsdesign),
 130 interrupted (SIGINT), 141 the reader of stdout went away. Errors print one line on
-stderr through the ``logging`` module; ``--debug`` shows the traceback.
+stderr; ``--debug`` shows the traceback.
+
+One ending (issue 21). Whatever ends a command (its verdict, an error, a usage error
+that click finds before the command runs, a Ctrl-C at any moment), it ends with at
+most one line on stderr and, with ``--json``, exactly one JSON document on stdout
+(:func:`phsdesign._write_ending`, which a SIGINT cannot break). The group's ``main``
+(:class:`_Group`) runs click without its standalone mode and turns its exceptions into
+that ending; :func:`phsdesign.main` covers the imports before it.
 """
 
 from __future__ import annotations
@@ -20,11 +27,33 @@ import sys
 from pathlib import Path
 
 import typer
+from typer.core import TyperGroup
 
-from .. import __version__
+from .. import (
+    _COMMANDS,
+    __version__,
+    _command_of,
+    _ending_doc,
+    _on_sigint,
+    _process,
+    _wants_json,
+    _write_ending,
+)
 from ..errors import AssumptionError, ConfigError, SolverError, shorten
 
-app = typer.Typer(add_completion=False, no_args_is_help=True,
+
+class _Group(TyperGroup):
+    """typer's group with one ending for every outcome (module docstring)."""
+
+    def main(self, args=None, prog_name=None, complete_var=None, standalone_mode=True,
+             **extra):
+        code = _cli_main(super().main, args, prog_name, complete_var, extra)
+        if standalone_mode:
+            sys.exit(code)
+        return code
+
+
+app = typer.Typer(cls=_Group, add_completion=False, no_args_is_help=True,
                   help="Observer-based boundary control of distributed port-Hamiltonian "
                        "systems: discretize, design, verify, simulate, reduce, digital, "
                        "robust, exact, sweep, paper.")
@@ -41,7 +70,15 @@ class _UI:
         self.json = False
         self.quiet = False
         self.command = None
-        self.interrupted = False
+
+    @property
+    def interrupted(self) -> bool:
+        """A SIGINT came since the command started (:func:`phsdesign._on_sigint`)."""
+        return _process.interrupted
+
+    @interrupted.setter
+    def interrupted(self, value: bool):
+        _process.interrupted = value
 
     def start(self, command: str, json_: bool, quiet: bool):
         self.command, self.json, self.quiet = command, json_, quiet
@@ -65,13 +102,6 @@ def say(text: str = ""):
         typer.echo(text)
 
 
-def _emit_json(payload: dict):
-    from ..files import _clean_floats, _jsonable
-
-    typer.echo(json.dumps(_clean_floats(payload), indent=2, default=_jsonable,
-                          allow_nan=False))
-
-
 def _summaries(paths) -> dict:
     """{file stem: content} of the JSON summaries a command wrote."""
     out = {}
@@ -85,22 +115,19 @@ def _summaries(paths) -> dict:
     return out
 
 
+def _end(code: int, text: str | None = None, written=(), summaries=None) -> int:
+    """The ending of the running command: ``text`` (the error line, if any) on stderr,
+    the JSON document with --json; once. Returns the exit status (141 when the reader
+    of stdout went away)."""
+    if text is not None:
+        text = " ".join(text.split())  # one line, whatever a solver's message holds
+        text = text if len(text) <= MAX_ERROR_LINE else shorten(text, MAX_ERROR_LINE)
+    doc = _ending_doc(ui.command, code, text, written, summaries) if ui.json else None
+    return _write_ending(text, doc) or code
+
+
 def _error(code: int, text: str, written):
-    text = " ".join(text.split())  # one line, whatever a solver's message holds
-    text = text if len(text) <= MAX_ERROR_LINE else shorten(text, MAX_ERROR_LINE)
-    log.error(text)
-    if ui.json:
-        _emit_json({"command": ui.command, "exit_status": code, "error": text,
-                    "files": [str(p) for p in written]})
-    raise typer.Exit(code)
-
-
-def _on_sigint(signum, frame):
-    """Python's own SIGINT handler, and a note that the interrupt came: an extension
-    module interrupted while it initializes raises ImportError('initialization
-    failed'), not KeyboardInterrupt, and that is still an interrupt (exit 130)."""
-    ui.interrupted = True
-    raise KeyboardInterrupt
+    raise typer.Exit(_end(code, text, written))
 
 
 def _run(fn, args, kwargs):
@@ -109,7 +136,11 @@ def _run(fn, args, kwargs):
 
     from ..files import record_writes
 
-    ui.interrupted = False
+    # the phsdesign script runs one command: an interrupt that came before it (one that
+    # a library's import swallowed) still ends it; in-process runs start afresh
+    pending = _process.entry and _process.interrupted
+    _process.interrupted = pending
+    _process.ended = False
     try:
         if signal.getsignal(signal.SIGINT) is signal.default_int_handler:
             signal.signal(signal.SIGINT, _on_sigint)
@@ -118,15 +149,13 @@ def _run(fn, args, kwargs):
     with record_writes() as written:
         try:
             try:
+                if pending:
+                    raise KeyboardInterrupt
                 fn(*args, **kwargs)
                 code = 0
             except typer.Exit as exc:
                 code = exc.exit_code
-            if ui.json:
-                _emit_json({"command": ui.command, "exit_status": code,
-                            "files": [str(p) for p in written],
-                            "summaries": _summaries(written)})
-            return code
+            return _end(code, None, written, _summaries(written) if ui.json else None)
         except BrokenPipeError:  # the reader went away (phsdesign verify | head)
             os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
             raise typer.Exit(141) from None
@@ -138,12 +167,11 @@ def _run(fn, args, kwargs):
 
 
 def _classify(exc: BaseException) -> tuple[int, str]:
-    """(exit status, error line) of an exception that ended a command."""
-    import numpy as np
-
-    from ..batch.executor import Interrupted
-
-    if isinstance(exc, Interrupted):  # a batch run: what finished is written
+    """(exit status, error line) of an exception that ended a command. Imports nothing:
+    after an interrupt during an import, numpy may be half initialized."""
+    executor = sys.modules.get("phsdesign.batch.executor")
+    if executor is not None and isinstance(exc, executor.Interrupted):
+        # a batch run: what finished is written
         if sys.stderr.isatty():
             sys.stderr.write("\n")  # end a progress bar's line
         return 130, f"{exc}; the finished ones are written (a re-run resumes)"
@@ -154,10 +182,166 @@ def _classify(exc: BaseException) -> tuple[int, str]:
         return 2, f"error: {exc}"
     if isinstance(exc, (AssumptionError, SolverError)):
         return 3, f"error: {exc}"
-    if isinstance(exc, np.linalg.LinAlgError):  # a LAPACK solver gave no answer
+    linalg_error = getattr(getattr(sys.modules.get("numpy"), "linalg", None),
+                           "LinAlgError", ())
+    if isinstance(exc, linalg_error):  # a LAPACK solver gave no answer
         return 3, f"error: a linear-algebra solver failed ({exc})"
-    return 4, (f"internal error: {type(exc).__name__}: {exc} (a bug in phsdesign; rerun "
-               "with --debug for the traceback)")
+    return 4, _internal(exc)
+
+
+def _internal(exc: BaseException) -> str:
+    return (f"internal error: {type(exc).__name__}: {exc} (a bug in phsdesign; rerun "
+            "with --debug for the traceback)")
+
+
+# ---------------------------------------------------------------- the group's ending
+def _cli_main(group_main, args, prog_name, complete_var, extra) -> int:
+    """Run click (not standalone) on ``args``; the exit status, its ending written."""
+    args = list(sys.argv[1:] if args is None else args)
+    _process.ended = False
+    if not _process.entry:
+        _process.interrupted = False
+    # what the ending of an error before the command's own start needs (the option may
+    # not have been parsed): the command's start sets the parsed values
+    ui.json, ui.command = _wants_json(args), _command_of(args)
+    exc_mod = sys.modules[typer.BadParameter.__module__]  # click's, or typer's own copy
+    try:
+        rv = group_main(args=args, prog_name=prog_name, complete_var=complete_var,
+                        standalone_mode=False, **extra)
+        code = rv if isinstance(rv, int) and not isinstance(rv, bool) else 0
+    except exc_mod.UsageError as exc:
+        code = exc.exit_code
+        if not isinstance(exc, getattr(exc_mod, "NoArgsIsHelpError", ())):  # help shown
+            code = _end(code, _usage_line(exc, exc_mod, args))
+    except exc_mod.ClickException as exc:
+        code = _end(exc.exit_code, f"error: {exc.format_message()}")
+    except typer.Abort as exc:  # click's answer to a Ctrl-C or an end of input
+        code = 130 if ui.interrupted or isinstance(exc.__context__, KeyboardInterrupt) else 1
+        if code == 1:
+            code = _end(1, "error: aborted (end of input)")
+    except KeyboardInterrupt:
+        code = 130
+    except Exception as exc:
+        if ui.debug or "--debug" in args:
+            raise
+        code = _end(4, _internal(exc))
+    if not _process.ended and (code == 130 or ui.interrupted):
+        # a Ctrl-C while click parsed the arguments (typer makes it exit status 130
+        # without a word), or one that something swallowed
+        code = _end(130, "interrupted")
+    return code
+
+
+_TYPES = {"int": "an integer", "integer": "an integer", "float": "a number",
+          "bool": "no value (a flag)", "boolean": "no value (a flag)", "Path": "a path",
+          "path": "a path", "str": "a string", "text": "a string"}
+
+
+def _type_words(param) -> str:
+    """What ``param`` takes, in words: 'an integer', 'one of a, b'."""
+    import enum
+    import typing
+
+    if getattr(param, "is_flag", False):
+        return "no value (a flag)"
+    ann = getattr(getattr(param, "type_descriptor", None), "annotation", None)
+    if ann is None:  # click's own parameter types
+        ptype = getattr(param, "type", None)
+        choices = getattr(ptype, "choices", None)
+        if choices:
+            return "one of " + ", ".join(map(str, choices))
+        return _TYPES.get(getattr(ptype, "name", ""), "a value")
+    while typing.get_args(ann):  # list[int], Optional[Path], Literal['a', 'b']
+        if typing.get_origin(ann) is typing.Literal:
+            return "one of " + ", ".join(map(str, typing.get_args(ann)))
+        ann = next(a for a in typing.get_args(ann) if a is not type(None))
+    if isinstance(ann, type) and issubclass(ann, enum.Enum):
+        return "one of " + ", ".join(str(e.value) for e in ann)
+    return _TYPES.get(getattr(ann, "__name__", ""), "a value")
+
+
+def _param_key(param) -> str:
+    """The name a user knows a parameter by: its long option, or its metavar."""
+    opts = list(getattr(param, "opts", None) or ())
+    if getattr(param, "param_type_name", "") == "argument" or not opts:
+        return str(getattr(param, "name", None) or "argument").upper()
+    return max(opts, key=len)
+
+
+def _given(exc, param, args):
+    """The value the user gave ``param`` (repr), or None when it is not known."""
+    errors = getattr(exc.__cause__, "errors", None)  # typer's pydantic validation
+    if callable(errors):
+        try:
+            return repr(errors()[0]["input"])
+        except (LookupError, TypeError, ValueError):
+            pass
+    found = None
+    for opt in getattr(param, "opts", None) or ():
+        if not opt.startswith("-"):
+            continue
+        for i, a in enumerate(args):
+            if a == opt and i + 1 < len(args):
+                found = repr(args[i + 1])
+            elif a.startswith(opt + "="):
+                found = repr(a[len(opt) + 1:])
+    return found
+
+
+def _usage_line(exc, exc_mod, args) -> str:
+    """The one error line of a click usage error: the option (or argument, command),
+    what it expects and what it found (as a ConfigError says it)."""
+    import re
+
+    ctx = getattr(exc, "ctx", None)
+    if ctx is not None and ctx.parent is not None:
+        ui.command = ctx.info_name
+    # the command (a parser error may come without its context: then the one named)
+    sub = ui.command if ctx is None or ctx.parent is not None else None
+    where = f"phsdesign {sub}" if sub else "phsdesign"
+    see = f"see '{where} --help'"
+    message = " ".join(str(exc.format_message()).split())
+    param = getattr(exc, "param", None)
+    if isinstance(exc, exc_mod.NoSuchOption):
+        near = [p for p in (getattr(exc, "possibilities", None) or ()) if p]
+        hint = (f"did you mean {' or '.join(near[:3])}? " if near else "") + see
+        if not sub and exc.option_name in ("--json", "--quiet", "-q"):
+            hint = f"it goes after the command: phsdesign COMMAND {exc.option_name}"
+        err = ConfigError(exc.option_name, f"an option of '{where}'", exc.option_name, hint)
+    elif isinstance(exc, exc_mod.MissingParameter) and param is not None:
+        kind = "argument" if getattr(param, "param_type_name", "") == "argument" else "option"
+        err = ConfigError(_param_key(param), f"{_type_words(param)} (a required {kind})",
+                          "nothing", see)
+    elif isinstance(exc, exc_mod.BadParameter) and param is not None:
+        found = _given(exc, param, args)
+        err = ConfigError(_param_key(param), _type_words(param),
+                          message if found is None else found)
+    elif isinstance(exc, exc_mod.BadOptionUsage):
+        option = getattr(exc, "option_name", None) or where
+        if "does not take a value" in message:
+            err = ConfigError(option, "no value (a flag)", "a value", see)
+        elif "requires" in message:
+            err = ConfigError(option, "a value after it", "nothing", see)
+        else:
+            err = ConfigError(option, "its usage in --help", message, see)
+    elif not sub and ("command" in message.lower()):  # no such command, missing command
+        m = re.search(r"No such command '(.*?)'", message)
+        err = ConfigError("COMMAND", "one of " + ", ".join(_COMMANDS),
+                          repr(m.group(1)) if m else "nothing", "see 'phsdesign --help'")
+    elif "extra argument" in message:
+        m = re.search(r"\(([^()]*)\)$", message)
+        names = [_param_key(p) for p in ctx.command.params
+                 if getattr(p, "param_type_name", "") == "argument"] if ctx else []
+        extra = m.group(1) if m else message
+        if names:
+            err = ConfigError(where, f"at most {len(names)} argument"
+                              f"{'' if len(names) == 1 else 's'} ({', '.join(names)})",
+                              f"also {extra}", see)
+        else:
+            err = ConfigError(where, "no arguments", extra, see)
+    else:
+        err = ConfigError(where, "the arguments of its usage", message, see)
+    return f"error: {err}"
 
 
 JsonOpt = typer.Option(False, "--json", help="Print the machine-readable summary (the "
