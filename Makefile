@@ -35,17 +35,20 @@ demo: $(STAMP)
 	$(BIN)/phsdesign design configs/beam.yaml
 	$(BIN)/phsdesign verify --nc 200
 
+# the suite in one worker process per core (pytest-xdist); TEST_JOBS=0 runs it in this one
+TEST_JOBS ?= auto
+
 test: $(STAMP)
-	$(BIN)/python -m pytest -q
+	$(BIN)/python -m pytest -q -n $(TEST_JOBS)
 
 test-all: $(STAMP)
-	$(BIN)/python -m pytest -q -m "slow or not slow"
+	$(BIN)/python -m pytest -q -n $(TEST_JOBS) -m "slow or not slow"
 
 # the suite on every Python >= 3.10 found (pyenv's, /usr/bin/python3, python3.1x on PATH),
 # each in a venv of its own made once; one line per interpreter at the end (.ci/test_matrix.py)
 .PHONY: test-matrix
 test-matrix:
-	$(PYTHON) .ci/test_matrix.py $(if $(filter 1 true yes,$(SMOKE)),--smoke,) $(foreach p,$(PYTHONS),--python $(p))
+	$(PYTHON) .ci/test_matrix.py $(if $(filter 1 true yes,$(SMOKE)),--smoke,) $(foreach p,$(PYTHONS),--python $(p)) $(if $(MATRIX_SKIP),--skip-venv $(MATRIX_SKIP),)
 
 # the fuzz suite with many more (randomly seeded) examples than `make test` runs
 fuzz: $(STAMP)

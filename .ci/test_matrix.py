@@ -160,11 +160,19 @@ def main(argv=None):
                     help="run only the smoke subset (-m smoke) on each interpreter")
     ap.add_argument("--python", action="append", default=[], metavar="PATH",
                     help="one more interpreter to try (repeatable)")
+    ap.add_argument("--skip-venv", metavar="PYTHON",
+                    help="skip the version of this interpreter (CI: .venv/bin/python, "
+                         "which `make test` ran the whole fast suite on)")
     ap.add_argument("pytest_args", nargs="*", help="more pytest arguments (after --)")
     args = ap.parse_args(argv)
     extra = args.python + os.environ.get("PYTHONS", "").split()
 
     chosen, skipped = select(candidates(extra))
+    if args.skip_venv:
+        done = probe(args.skip_venv)[0]
+        skipped += [(p, f"Python {v}: the whole fast suite ran on it ({args.skip_venv})")
+                    for v, p in chosen if v == done]
+        chosen = [(v, p) for v, p in chosen if v != done]
     marker = ["-m", "smoke and not slow"] if args.smoke else []
     results = []
     for version, python in chosen:

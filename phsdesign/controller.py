@@ -379,16 +379,16 @@ class MatReaderCrash(RuntimeError):
     pass
 
 
-def _loadmat_isolated(path, loadmat) -> dict:
-    """``loadmat(path)`` in a forked child process. scipy's MAT reader (C code) crashes
+def _isolated(fn, path):
+    """``fn(path)`` in a forked child process. scipy's MAT reader (C code) crashes
     with a segmentation fault on some corrupt headers (found by the fuzz suite: single
     bytes changed in a controller.mat); in a child, a crash is an error, not the end of
-    phsdesign. The child sends the variables back pickled (our own serialization of the
-    arrays it read, never bytes from the file). Without fork: in this process."""
+    phsdesign. The child sends the result back pickled (our own serialization of what
+    it read, never bytes from the file). Without fork: in this process."""
     import pickle
 
     if not hasattr(os, "fork"):
-        return loadmat(path)
+        return fn(path)
     r, w = os.pipe()
     pid = os.fork()
     if pid == 0:  # the child: read, send, exit without running any cleanup of the parent
@@ -396,8 +396,7 @@ def _loadmat_isolated(path, loadmat) -> dict:
         try:
             os.close(r)
             try:
-                payload = ("ok", {k: v for k, v in loadmat(path).items()
-                                  if not k.startswith("__")})
+                payload = ("ok", fn(path))
             except Exception as exc:
                 payload = ("error", f"{type(exc).__name__}: {exc}")
             with os.fdopen(w, "wb") as f:
@@ -420,6 +419,75 @@ def _loadmat_isolated(path, loadmat) -> dict:
     return value
 
 
+def _loadmat_isolated(path, loadmat) -> dict:
+    """``loadmat(path)`` (its variables, without the ``__`` header entries) in a forked
+    child process (:func:`_isolated`)."""
+    return _isolated(lambda p: {k: v for k, v in loadmat(p).items()
+                                if not k.startswith("__")}, path)
+
+
+#: The variables of a MATLAB controller file that are read (others are not loaded).
+MAT_VARIABLES = ("A", "B", "C", "D", "Ts", "Br")
+
+
+def check_declared(shapes: dict, where: str, order_key: str):
+    """Refuse, before a byte of the data is read, a file whose arrays declare more than
+    this machine can hold (ConfigError naming ``where``): ``shapes`` {name: shape} as
+    the file's headers declare them (a sparse 1e6 x 1e6 matrix is an 8 MB .mat file
+    and 7 TiB dense; a compressed zero matrix is as small). The estimate
+    (:func:`phsdesign.limits.controller_file`) is the dense arrays while they are read
+    and checked, and the dense closed loop every command builds with a controller of
+    that order (``shapes[order_key][0]``)."""
+    from . import limits
+
+    entries = 0.0
+    for shape in shapes.values():
+        entries += float(np.prod([float(d) for d in shape])) if len(shape) else 1.0
+    order = shapes.get(order_key, ())
+    n = int(order[0]) if len(order) >= 1 else 0
+    limits.check(limits.controller_file(n, entries), where,
+                 hint="the sizes the file declares, checked before it is read; "
+                      "--force does not apply to memory that is not there")
+
+
+def _npz_shapes(path) -> dict:
+    """{key: shape} of the arrays of an .npz file, from the .npy headers in its zip
+    archive (no array data is read or decompressed beyond the headers). Members whose
+    header cannot be read are left out (``np.load`` then reports the file)."""
+    import zipfile
+
+    from numpy.lib import format as npformat
+
+    out = {}
+    with zipfile.ZipFile(path) as zf:
+        for info in zf.infolist():
+            if not info.filename.endswith(".npy"):
+                continue
+            try:
+                with zf.open(info) as f:
+                    version = npformat.read_magic(f)
+                    read = (npformat.read_array_header_1_0 if version == (1, 0) else
+                            npformat.read_array_header_2_0)
+                    shape, _, _ = read(f)
+            except Exception:  # a corrupt member: np.load names the file
+                continue
+            out[info.filename[:-4]] = tuple(int(d) for d in shape)
+    return out
+
+
+def check_npz_declared(path, where: str | None = None, order_key: str = "Ac"):
+    """:func:`check_declared` for the arrays an .npz file declares (controller.npz,
+    design.npz)."""
+    import zipfile
+
+    where = str(path) if where is None else where
+    try:
+        shapes = _npz_shapes(path)
+    except (OSError, zipfile.BadZipFile, ValueError):
+        return  # unreadable: the loader names the file
+    check_declared(shapes, where, order_key)
+
+
 def from_mat(path) -> Controller:
     """A controller from a MATLAB .mat file holding the variables A B C D (G_c: y -> y_c,
     so that u = r - G_c y) and optionally Ts (sample time; 0 or absent: continuous) and
@@ -428,13 +496,23 @@ def from_mat(path) -> Controller:
     import scipy.io
 
     where = str(path)
-    try:
-        z = _loadmat_isolated(path, scipy.io.loadmat)
+    bad = "a MATLAB .mat file (v5/v7; save('k.mat','A','B','C','D'))"
+    try:  # the declared sizes first: nothing is read that would not fit
+        listing = _isolated(scipy.io.whosmat, path)
+        declared = {str(v[0]): tuple(int(d) for d in v[1]) for v in listing}
     except Exception as exc:  # scipy raises ValueError, TypeError, MatReadError
-        raise ConfigError(where, "a MATLAB .mat file (v5/v7; save('k.mat','A','B','C','D'))",
+        raise ConfigError(where, bad, f"an unreadable file ({type(exc).__name__}: "
+                          f"{exc})") from None
+    check_declared({k: v for k, v in declared.items() if k in MAT_VARIABLES}, where, "A")
+    wanted = [k for k in MAT_VARIABLES if k in declared]
+    try:
+        z = _loadmat_isolated(path, lambda p: scipy.io.loadmat(p, variable_names=wanted)) \
+            if wanted else {}
+    except Exception as exc:  # scipy raises ValueError, TypeError, MatReadError
+        raise ConfigError(where, bad,
                           f"an unreadable file ({type(exc).__name__}: {exc})") from None
-    names = [k for k in z if not k.startswith("__")]
-    missing = [k for k in ("A", "B", "C", "D") if k not in names]
+    names = [k for k in declared if not k.startswith("__")]
+    missing = [k for k in ("A", "B", "C", "D") if k not in z]
     if missing:
         raise ConfigError(where, "the variables A B C D (and optionally Ts, Br)",
                           f"variables {names} (missing {missing}); in MATLAB: "
@@ -501,6 +579,7 @@ def load(path) -> Controller:
     if not zipfile.is_zipfile(p):
         raise ConfigError(str(p), "a readable .npz file (a zip archive of .npy arrays)",
                           "a corrupt or non-zip file")
+    check_npz_declared(p)
     try:
         with np.load(p, allow_pickle=False) as z:
             data = {k: z[k] for k in z.files}

@@ -320,7 +320,9 @@ def _check_folder(out, key: str, kind: str | None) -> Path:
     it exists, one phsdesign may write into: for ``kind`` (a command that replaces
     the whole folder) a folder of that kind, else (a command adding a result set)
     any folder of phsdesign's own. Returns the resolved folder."""
-    shown = Path(out)
+    from .paths import check_path
+
+    shown = Path(check_path(out, key))  # a component over 255 bytes: ENAMETOOLONG
     real = Path(os.path.realpath(shown))
     if real.exists() and not real.is_dir():
         raise ConfigError(key, "a folder for the results", f"a file {str(shown)!r}")

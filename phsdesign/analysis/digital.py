@@ -20,16 +20,17 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+import scipy.linalg as sla
 
 from ..controller import Controller
 from ..errors import ConfigError
 from ..plant.discretize import PHSystem
 from ..synthesis.digital import METHODS, discretize
 from ..threads import blas_threads
-from .loop import closed_loop, discrete_loop, zoh
+from .loop import discrete_loop, zoh
 from .passivity import PassivityResult, passivity
-from .spectrum import Spectrum, dense_spectrum
-from .verify import VERDICT_EIG_ONLY, decide
+from .spectrum import EPS, Spectrum, dense_spectrum, plant_spectrum
+from .verify import VERDICT_EIG_ONLY, LoopResult, decide, verify_pair
 
 #: Bisection of the largest stable dt stops at this relative bracket width.
 BISECT_RTOL = 0.01
@@ -38,6 +39,64 @@ LOSSLESS_HINT = ("the plant is lossless (R = 0): sampling turns the vanishing da
                  "stable; add structural damping, e.g. --set 'plant.damping={kelvin_voigt: "
                  "{shear: 1e-7, bending: 1e-7}}' for the beam or {kelvin_voigt: {strain: "
                  "...}} for the string")
+
+
+#: dt |lambda| of every eigenvalue of the sampled plant and the discretized controller
+#: stays in [DT_RESOLUTION, 1 / DT_RESOLUTION]: there e^(lambda dt) (ZOH) and the
+#: bilinear map (1 + lambda dt / 2) / (1 - lambda dt / 2) (Tustin) keep 8 digits of their
+#: distance to 1 (slowest mode) and to the circle's far side (fastest mode). Beyond,
+#: round-off decides (design 1, n = 80): at 1e-18 s the discretized controller's poles
+#: land on the unit circle, at 1e-20 s Tustin is "not PR", at 1e3 s too (its Phi(-1) = 0
+#: by round-off), at 1e10 s expm gives a radius of 3.8, and at 1e15 s LAPACK gets
+#: infinities.
+DT_RESOLUTION = float(np.sqrt(EPS))
+
+
+def loop_frequencies(plant: PHSystem, ctrl: Controller | None = None) -> tuple:
+    """(smallest, largest) |lambda| [rad/s] of the plant's eigenvalues and, for a
+    continuous controller, of A_c's (zero eigenvalues, below eps times the largest, are
+    left out of the smallest)."""
+    if plant.lossless:
+        lam = plant_spectrum(plant)
+    else:  # balanced first (the plain eigenvalues of a damped plant can be far off)
+        A = plant.A.toarray() if hasattr(plant.A, "toarray") else np.asarray(plant.A)
+        lam = sla.eigvals(sla.matrix_balance(A, permute=False)[0])
+    mags = [np.abs(lam)]
+    if ctrl is not None and not ctrl.discrete and ctrl.n:
+        mags.append(np.abs(np.linalg.eigvals(ctrl.Ac)))
+    m = np.concatenate(mags)
+    m = m[np.isfinite(m)]
+    hi = float(m.max()) if m.size else 0.0
+    nz = m[m > EPS * hi]
+    return (float(nz.min()) if nz.size else 0.0), hi
+
+
+def sample_time_bounds(plant: PHSystem, ctrl: Controller | None = None) -> tuple:
+    """(dt_min, dt_max, w_lo, w_hi): the sample times for which every eigenvalue of the
+    plant (and of a continuous controller ``ctrl``) has DT_RESOLUTION <= dt |lambda| <=
+    1 / DT_RESOLUTION (:data:`DT_RESOLUTION`). For design 1 on the beam at n = 200:
+    1.6e-11 s to 118 s."""
+    w_lo, w_hi = loop_frequencies(plant, ctrl)
+    dt_min = DT_RESOLUTION / w_lo if w_lo > 0 else float(np.finfo(float).tiny)
+    dt_max = 1.0 / (DT_RESOLUTION * w_hi) if w_hi > 0 else float("inf")
+    return dt_min, dt_max, w_lo, w_hi
+
+
+def check_sample_time(dt, plant: PHSystem, ctrl: Controller | None, key: str,
+                      bounds: tuple | None = None) -> float:
+    """``dt`` (a sample time > 0) within :func:`sample_time_bounds` of this plant and
+    controller; ConfigError naming ``key`` and the bounds otherwise."""
+    dt = check_dt(dt, key)
+    dt_min, dt_max, w_lo, w_hi = bounds if bounds is not None else \
+        sample_time_bounds(plant, ctrl)
+    if not dt_min <= dt <= dt_max:
+        raise ConfigError(key, f"a sample time in [{dt_min:.3g}, {dt_max:.3g}] s for "
+                          f"this loop (its eigenvalues have |lambda| from {w_lo:.4g} to "
+                          f"{w_hi:.4g} rad/s; dt |lambda| must stay within "
+                          f"[{DT_RESOLUTION:.1e}, {1 / DT_RESOLUTION:.1e}], where "
+                          "e^(lambda dt) and the bilinear map keep 8 digits, beyond "
+                          "which round-off decides the verdict)", f"{dt:g} s")
+    return dt
 
 
 @dataclass(frozen=True)
@@ -52,6 +111,8 @@ class DigitalLoop:
     verdict: str
     passivity: PassivityResult | None
     unstable_mode: dict | None
+    #: why the passivity verdict is what it is, when round-off decided it
+    passivity_note: str | None = None
 
     @property
     def stable(self) -> bool:
@@ -75,6 +136,7 @@ class DigitalLoop:
                 "positive_real": None if p is None else p.positive_real,
                 "strictly_positive_real": None if p is None else p.strictly_positive_real,
                 "passivity": None if p is None else p.summary(),
+                "passivity_note": self.passivity_note,
                 "unstable_mode": self.unstable_mode,
                 "prewarp_frequency": self.controller.info.get("prewarp_frequency")}
 
@@ -133,6 +195,11 @@ class DigitalResult:
     config: dict
     controller: Controller
     timings: dict
+    #: the continuous loop (plant and the continuous controller) with its noise floor,
+    #: verdict and, for a port-Hamiltonian controller, its certificate
+    continuous: LoopResult | None = None
+    #: (dt_min, dt_max, w_lo, w_hi) of :func:`sample_time_bounds`
+    dt_bounds: tuple | None = None
 
     @property
     def best(self) -> DigitalLoop:
@@ -163,6 +230,12 @@ class DigitalResult:
                "stable": b.stable, "verdict": b.verdict,
                "positive_real": None if b.passivity is None else b.passivity.positive_real,
                "continuous_abscissa": self.continuous_abscissa,
+               "continuous_loop": None if self.continuous is None else {
+                   k: v for k, v in self.continuous.summary().items()
+                   if k in ("verdict", "stable", "max_real", "noise_floor",
+                            "max_real_interval", "certificate")},
+               "sample_time_bounds": None if self.dt_bounds is None else
+               list(self.dt_bounds[:2]),
                "nyquist_frequency": float(np.pi / self.dt),
                "loops": {lp.method: lp.summary() for lp in self.loops},
                "message": self.message()}
@@ -171,6 +244,38 @@ class DigitalResult:
                             for k, v in self.sweep.items()}
             out["max_dt"] = self.sweep["max_dt"]
         return out
+
+
+def estimate(ctrl: Controller, cfg: dict, n_c: int | None, methods, delay: int = 0,
+             sweep=None):
+    """:class:`~phsdesign.limits.Estimate` of :func:`digital`: the plant (its
+    assembly, eigenvalues and zero-order hold), the continuous loop as verify judges it,
+    each method's sampled loop and passivity test, and with a sweep per sample time the
+    hold and every method's loop, plus the bisection of each method's largest stable dt
+    (to BISECT_RTOL of the widest grid step)."""
+    from .. import limits
+    from ..spec import config as config_mod
+
+    if n_c is None:
+        v = cfg["verify"]["n_c"]
+        n_c = v[0] if isinstance(v, list) else v
+    n, nc, m = int(n_c), ctrl.n, ctrl.m
+    N = n + nc + (ctrl.m if delay else 0)
+    loop = limits.closed_loop(N, True)
+    hold = limits.closed_loop(n + m, True)        # expm of [[A, B], [0, 0]] dt
+    runs = 3 + len(methods)                       # bounds, continuous loop, its check
+    passes = len(methods) + 1                     # each method; the continuous one
+    if sweep is not None:
+        d = np.asarray(sweep, float)
+        step = float(np.max(d[1:] / d[:-1])) if d.size > 1 else 1.0 + BISECT_RTOL
+        bis = int(np.ceil(np.log2(max(np.log(step) / np.log1p(BISECT_RTOL), 1.0))))
+        runs += len(methods) * (d.size + bis)
+        hold_runs = d.size + len(methods) * bis
+    else:
+        hold_runs = 1
+    est = limits.plant_assembly(n, config_mod.dense_discretization(cfg["plant"]))
+    est = est + limits.repeat(loop, runs) + limits.repeat(hold, hold_runs)
+    return est + limits.repeat(limits.passivity(nc), passes)
 
 
 def parse_dt_sweep(text: str) -> np.ndarray:
@@ -244,11 +349,21 @@ def digital(source, dt: float, methods=("tustin",), delay: int = 0, n_c: int | N
     src = as_source(source)
     cfg = plant_config(src, config, overrides)
     ctrl = src.controller
+    if ctrl.discrete:
+        raise ConfigError(str(src.path) if src.path is not None else "CONTROLLER",
+                          "a continuous controller (dt = 0) to discretize (a sampled-data "
+                          "controller is verified or simulated as it is: phsdesign verify, "
+                          "phsdesign simulate)", f"a discrete controller with dt = "
+                          f"{ctrl.dt:g} s")
     check_ports(ctrl, cfg["plant"]["boundary"]["right"], "--config" if config else "plant")
     dt = check_dt(dt)
     for m in methods:
         if m not in METHODS:
             raise ConfigError("--method", f"one of {list(METHODS)} or 'all'", repr(m))
+    if prewarp is not None and "tustin-prewarp" not in methods:
+        raise ConfigError("--prewarp", "only with --method tustin-prewarp or all (the "
+                          "prewarp frequency of the prewarped bilinear map)",
+                          f"--prewarp {prewarp:g} with --method {', '.join(methods)}")
     if n_c is None:  # default: the first of verify.n_c (200)
         v = cfg["verify"]["n_c"]
         n_c = v[0] if isinstance(v, list) else v
@@ -257,10 +372,18 @@ def digital(source, dt: float, methods=("tustin",), delay: int = 0, n_c: int | N
     t["plant"] = time.perf_counter() - t0
     t0 = time.perf_counter()
     with blas_threads(plant.n + ctrl.n):
-        cont = np.linalg.eigvals(closed_loop(plant, ctrl)[0])
+        bounds = sample_time_bounds(plant, ctrl)
+        check_sample_time(dt, plant, ctrl, "--dt", bounds)
+        if sweep is not None:
+            for end in (float(np.min(sweep)), float(np.max(sweep))):
+                check_sample_time(end, plant, ctrl, "--sweep-dt", bounds)
+        # the continuous loop as verify judges it: noise floor, certificate, verdict
+        cloop = verify_pair(plant, ctrl, "dense", label="continuous loop")
+        cont = cloop.spectrum.eig
         S = zoh(plant.A, plant.B, dt)
     loops = [digital_loop(plant, ctrl, dt, m, delay, prewarp, sampled=S, cont_eigs=cont)
              for m in methods]
+    loops = _explain_passivity(loops, ctrl)
     t["loops"] = time.perf_counter() - t0
     sw = None
     if sweep is not None:
@@ -269,8 +392,34 @@ def digital(source, dt: float, methods=("tustin",), delay: int = 0, n_c: int | N
         t["sweep"] = time.perf_counter() - t0
     return DigitalResult(loops=loops, dt=dt, delay=delay, plant_n_c=plant.n,
                          lossless=bool(plant.lossless),
-                         continuous_abscissa=float(cont.real.max()), sweep=sw, config=cfg,
-                         controller=ctrl, timings=t)
+                         continuous_abscissa=cloop.max_real, sweep=sw, config=cfg,
+                         controller=ctrl, timings=t, continuous=cloop, dt_bounds=bounds)
+
+
+def _explain_passivity(loops: list, ctrl: Controller) -> list:
+    """A bilinear (Tustin) discretization judged not PR although the map keeps positive
+    realness: when the continuous controller is PR (tested here, once), the verdict
+    is round-off of the discretization, and the loop says so."""
+    import dataclasses
+
+    bad = [i for i, lp in enumerate(loops) if lp.method != "zoh" and lp.passivity is
+           not None and not lp.passivity.positive_real]
+    if not bad:
+        return loops
+    pc = passivity(ctrl)
+    if not pc.positive_real:
+        return loops
+    out = list(loops)
+    for i in bad:
+        p = out[i].passivity
+        wf = ("infinity" if p.worst_frequency == float("inf")
+              else f"{p.worst_frequency:.4g} rad/s")
+        out[i] = dataclasses.replace(out[i], passivity_note=(
+            f"round-off: the bilinear map keeps positive realness and the continuous "
+            f"controller is PR, so 'not PR' at dt = {out[i].dt:g} s (margin "
+            f"{p.margin:.2g} at {wf}) is the rounding of the discretized matrices, not "
+            "a property of the map"))
+    return out
 
 
 def write_digital(res: DigitalResult, out, plot: bool = True, mat: bool = False) -> dict:

@@ -46,16 +46,24 @@ from ..plant.exact import ExactPlant
 from ..threads import blas_threads
 from .pde_spectrum import (
     BAND_FACTOR,
+    MAX_RESPONSE_SEGMENTS,
     ZeroSet,
-    check_band,
+    abscissa_bound,
+    check_frequencies,
     controller_eig,
     controller_response,
+    estimate_seconds,
     pde_loop,
     plant_spectrum,
+    response_segments,
 )
 
 DEFAULT_TOL = 0.01
 DEFAULT_LINE = 0.05
+#: --line: the comparison line s = w (j + LINE) lies between these: closer to the axis
+#: the poles of both transfer matrices amplify round-off (by about 1 / LINE) past the
+#: validity table's tolerance of 1e-6; LINE = 1 is the 45 degree diagonal.
+LINE_RANGE = (1e-6, 1.0)
 #: Refined sizes whose closed loops seed the search and are compared with the PDE.
 REFINED = (100, 200, 400)
 
@@ -83,6 +91,66 @@ def parse_omega(text: str) -> np.ndarray:
     if not (0 < lo < hi and np.isfinite(hi) and 2 <= n <= 1_000_000):
         raise ConfigError("--omega", "0 < lo < hi and 2 <= n <= 1e6", repr(text))
     return np.logspace(np.log10(lo), np.log10(hi), n)
+
+
+def check_work(P: ExactPlant, cfg: dict, band: float, w_design: float, omega, line: float,
+               ctrl: Controller | None, sizes=None, refined=REFINED,
+               force: bool = False) -> dict:
+    """Estimate every part of ``exact`` before it starts and refuse (limits.check) what
+    exceeds the limits, naming the option of the part that costs most: the PDE's
+    spectra (--band), the frequency response (--omega), the convergence table's
+    discretized plants (plant.n_c: n_c to 8 n_c states), and with a controller the
+    refined closed loops and its eigenvalues (CONTROLLER: their size grows with its
+    order). Returns the PDE estimate (:func:`estimate_seconds`) for the result."""
+    from .. import limits
+    from ..spec import config as config_mod
+
+    # a part beyond what the exact plant can compute has no finite time (its bound is
+    # refused after the estimates, with or without --force)
+    inf = float("inf")
+    w_top = float(np.max(omega))
+    band_ok = bool(response_segments(P, band * (-0.01 + 1j))[0] <= MAX_RESPONSE_SEGMENTS)
+    tops = [w_top * (1j + line)] + ([1j * w_top] if P.lossless else [])
+    resp_ok = bool(np.all(response_segments(P, np.array(tops)) <= MAX_RESPONSE_SEGMENTS))
+    cl = ctrl is not None
+    pde = {"seconds": inf, "steps": None}
+    if band_ok and resp_ok:
+        pde = estimate_seconds(P, band, omega, line, closed_loop=cl)
+        fr = float(pde.get("response_seconds") or 0.0)
+        spectra = pde["seconds"] - fr
+    elif band_ok:
+        spectra, fr = estimate_seconds(P, band, None, line, closed_loop=cl)["seconds"], inf
+    else:  # Weyl's count still says what the band asks for (constant coefficients)
+        spectra = (estimate_seconds(P, band, None, line, closed_loop=cl)["seconds"]
+                   if P.constant else inf)
+        fr = 0.0
+    parts = {"--band": limits.Estimate(f"the exact spectra up to {band:.3g} rad/s", 200e6,
+                                       spectra),
+             "--omega": limits.Estimate(f"the exact frequency response at {omega.size} "
+                                        f"frequencies up to {float(omega.max()):.3g} rad/s",
+                                        200e6, fr)}
+    dense = config_mod.dense_discretization(cfg["plant"])
+    n0 = int(cfg["plant"]["n_c"])
+    conv = None
+    for n in (sizes if sizes is not None else [n0, 2 * n0, 4 * n0, 8 * n0]):
+        e = limits.plant_assembly(int(n), dense) + limits.closed_loop(int(n), True)
+        conv = e if conv is None else conv + e
+    if conv is not None:
+        parts["plant.n_c"] = conv
+    if ctrl is not None:
+        c = limits.closed_loop(ctrl.n, True) + limits.closed_loop(n0 + ctrl.n, True)
+        for n in refined_sizes(cfg, refined):
+            c = c + limits.plant_assembly(n, dense) + limits.closed_loop(n + ctrl.n, True)
+        parts["CONTROLLER"] = c
+    key = max(parts, key=lambda k: parts[k].seconds)
+    what = "exact's work (" + ", ".join(f"{k}: {limits._fmt_time(e.seconds)}"
+                                         for k, e in parts.items()) + ")"
+    limits.check(limits.Estimate(what, max(e.bytes for e in parts.values()),
+                                 sum(e.seconds for e in parts.values())), key, force,
+                 hint="--force runs it anyway" + ("" if band_ok and resp_ok else
+                                                  ", within the bounds of --band and "
+                                                  "--omega"))
+    return pde
 
 
 # ------------------------------------------------------------------ comparisons
@@ -194,9 +262,11 @@ class ExactResult:
 
     @property
     def stable_in_band(self) -> bool | None:
+        """Every closed-loop PDE pole in the band certified and left of the axis by more
+        than its error estimate (:func:`phsdesign.analysis.pde_spectrum.abscissa_bound`)."""
         if self.closed_loop is None:
             return None
-        return bool(self.closed_loop.certified and np.all(self.closed_loop.roots.real < 0))
+        return bool(self.closed_loop.certified and abscissa_bound(self.closed_loop) < 0)
 
     @property
     def exit_status(self) -> int:
@@ -260,6 +330,7 @@ class ExactResult:
                 "closed_loop_pole_error_estimate": (cl.error_estimate.tolist()
                                                     if cl.error_estimate is not None else None),
                 "closed_loop_abscissa": float(cl.roots.real.max()) if cl.roots.size else None,
+                "closed_loop_abscissa_bound": abscissa_bound(cl) if cl.roots.size else None,
                 "stable_in_band": self.stable_in_band,
                 "decay_law": self.decay,
                 "refined": [{k: v for k, v in r.items() if k != "eigenvalues"}
@@ -302,17 +373,25 @@ def exact(target, config=None, overrides=(), omega=None, band: float | None = No
     from ..plant.discretize import eigenfrequencies
     from ..plant.exact import exact_plant
     from ..spec import config as config_mod
-    from .loop import closed_loop
-    from .verify import design_model
+    from .verify import design_model, verify_pair
 
     t, t0 = {}, time.perf_counter()
     cfg, src = _load(target, config, overrides)
     if not (np.isfinite(tol) and tol > 0):
         raise ConfigError("--tol", "a positive tolerance", repr(tol))
-    if not (np.isfinite(line) and line > 0):
-        raise ConfigError("--line", "a positive damping ratio of the comparison line",
+    lo_l, hi_l = LINE_RANGE
+    if not (np.isfinite(line) and lo_l <= line <= hi_l):
+        raise ConfigError("--line", f"a damping ratio of the comparison line s = w (j + "
+                          f"LINE) in [{lo_l:g}, {hi_l:g}] (below, the poles of both G "
+                          "amplify round-off past 1e-6; 1 is the 45 degree diagonal)",
                           repr(line))
     ctrl = None if src is None else src.controller
+    if ctrl is not None and ctrl.discrete:
+        raise ConfigError(str(src.path) if src.path is not None else "TARGET",
+                          "a config, a design or a continuous controller (dt = 0): the "
+                          "closed loop with the PDE is continuous-time (a sampled-data "
+                          "controller is verified on discretized plants: phsdesign verify)",
+                          f"a discrete controller with dt = {ctrl.dt:g} s")
     if ctrl is not None:
         check_ports(ctrl, cfg["plant"]["boundary"]["right"],
                     "--config" if config is not None else "plant")
@@ -324,11 +403,17 @@ def exact(target, config=None, overrides=(), omega=None, band: float | None = No
         band = BAND_FACTOR * w_design
     if not (np.isfinite(band) and band > 0):
         raise ConfigError("--band", "a positive frequency [rad/s]", repr(band))
+    default_omega = omega is None
     if omega is None:  # a decade below the lowest mode up to the band
         omega = np.geomspace(0.1 * float(w_model.min()), band, 2000)
     omega = np.asarray(omega, float)
-    estimate = check_band(band, w_design, "--band", force, plant=P, omega=omega,
-                          closed_loop=ctrl is not None)
+    w_pos = w_model[w_model > 0]
+    # the time first (what --force lifts), then the bounds that hold with --force too
+    estimate = check_work(P, cfg, band, w_design, omega, line, ctrl, sizes, refined,
+                          force)
+    check_frequencies(P, omega, line, band, float(w_pos.min()) if w_pos.size else None,
+                      "--band (the default --omega ends at the band)" if default_omega
+                      else "--omega")
     P.work[0] = 0
     for sing in P.singularities():
         if abs(sing) < 2 * band:
@@ -371,14 +456,23 @@ def exact(target, config=None, overrides=(), omega=None, band: float | None = No
             seeds = []
             for n in refined_sizes(cfg, refined):
                 Ph = config_mod.build_plant(cfg, n)
-                ev = np.linalg.eigvals(closed_loop(Ph, ctrl)[0])
+                # as verify judges it: balanced eigenvalues with their noise floor, and
+                # the certificate where the controller has a port-Hamiltonian form
+                lp = verify_pair(Ph, ctrl, "dense", label=f"refined n = {n}")
+                ev = lp.spectrum.eig
                 w_end = float(eigenfrequencies(Ph).max())
                 wa = float(abs(ev[np.argmax(ev.real)].imag))
                 # the dispersion branch ends 2c/h are the staggered grid's
                 ends = branch_ends(P, Ph.h) if Ph.basis is None else np.zeros(0)
                 near = float(ends[np.argmin(np.abs(ends - wa))]) if ends.size else None
+                cert = lp.certificate
                 ref.append({"n_c": int(n), "w_end": w_end, "eigenvalues": ev,
                             "abscissa": float(ev.real.max()), "abscissa_frequency": wa,
+                            "noise_floor": lp.noise_floor, "verdict": lp.verdict,
+                            "certificate_holds": None if cert is None else
+                            bool(cert["holds"]),
+                            "certificate_bound": None if cert is None else
+                            float(cert["abscissa_bound"]),
                             "branch_ends": ends.tolist(),
                             "abscissa_over_nearest_branch_end":
                             None if near is None else wa / near})

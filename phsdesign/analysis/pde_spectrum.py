@@ -423,14 +423,31 @@ def pde_loop(P: ExactPlant, ctrl: Controller, band: float, w_design: float, seed
     return cl, decay_law(cl.roots, w_fit if band > 1.5 * w_fit else band / 2)
 
 
+def abscissa_bound(cl: ZeroSet) -> float:
+    """max (Re lambda + its error estimate) over the zeros of ``cl``: the abscissa in
+    the band that the roots prove (inf where a root has no finite estimate; -inf for
+    no roots). A verdict "stable in the band" needs it below 0."""
+    r = cl.roots
+    if r.size == 0:
+        return float("-inf")
+    est = (np.zeros(r.size) if cl.error_estimate is None
+           else np.asarray(cl.error_estimate, float))
+    est = np.where(np.isfinite(est), est, np.inf)
+    return float(np.max(r.real + est))
+
+
 def pde_loop_summary(cl: ZeroSet, decay: dict | None, lowest: int = 10) -> dict:
     """The part of a verify result that ``verify --exact`` adds."""
     r = cl.roots
     low = r[np.argsort(r.imag)][:lowest]
+    j = int(np.argmax(r.real)) if r.size else None
+    est = None if j is None or cl.error_estimate is None else float(cl.error_estimate[j])
     return {"band": cl.w_max, "certified": cl.certified, "region": cl.region,
             "count": int(r.size), "lowest_poles": [[z.real, z.imag] for z in low],
             "abscissa_in_band": float(r.real.max()) if r.size else None,
-            "stable_in_band": bool(cl.certified and np.all(r.real < 0)),
+            "abscissa_error_estimate": est,
+            "abscissa_bound": abscissa_bound(cl) if r.size else None,
+            "stable_in_band": bool(cl.certified and abscissa_bound(cl) < 0),
             "decay_law": decay, "seconds": cl.seconds}
 
 
@@ -466,32 +483,155 @@ STEPS_MIN = 5000
 #: Magnus steps of the frequency response per point and per segment it needs (the
 #: Richardson levels K, 2K, 4K, ...): measured 15 (general string) to 30 (tapered beam).
 FREQUENCY_STEPS = 25
+#: Constant coefficients: the frequency response propagates each point over its growth
+#: segments (exp(kappa h) <= e^2, kappa the largest |Re| of M's eigenvalues: about
+#: LINE w l / c along s = w (j + LINE)), all points in step, so it costs a per-step
+#: overhead times the most segments any point needs plus a cost per point-segment, by
+#: the size n of M (measured: the string, n = 2, 3e-5 and 1.3e-7 s, 2.4 s for 2000
+#: points with up to 25000 segments; the beam, n = 4, 4e-5 and 3.5e-7 s, 19 s for 2000
+#: points with up to 65000).
+RESPONSE_SECONDS = {2: (3e-5, 1.3e-7), 4: (4e-5, 3.5e-7)}
+#: Most segments the exact plant may need at one frequency (a response point, or the
+#: top of a band): round-off grows like segments x eps (2e-9 here), and beyond the
+#: counts overflow. It bounds --omega, --line and --band (:func:`max_frequency`).
+MAX_RESPONSE_SEGMENTS = 1e7
+
+
+def response_segments(P, s) -> np.ndarray:
+    """Segments the exact plant needs at the points ``s`` (float, not capped: inf where
+    M overflows): the growth rule exp(kappa h) <= GROWTH and, for varying coefficients,
+    the Magnus step's |mu| h <= 1 (:meth:`~phsdesign.plant.exact.ExactPlant.
+    segments_each` before its cap)."""
+    from ..plant.exact import GROWTH
+
+    s = np.atleast_1d(np.asarray(s, complex))
+    zs = [0.5 * (P.a + P.b)] if P.constant else np.linspace(P.a, P.b, 17)
+    with np.errstate(all="ignore"):
+        M = P.M(s, zs)
+        bad = ~np.all(np.isfinite(M), axis=(1, 2, 3))
+        M = np.where(np.isfinite(M), M, 0.0)
+        mu = np.linalg.eigvals(M).reshape(s.size, -1)
+        K = np.maximum(1.0, np.ceil(np.abs(mu.real).max(axis=1) * P.length / np.log(GROWTH)))
+        if P.constant:
+            K = K * P.split
+        else:
+            K = np.maximum(K, np.ceil(np.abs(mu).max(axis=1) * P.length))
+    return np.where(bad | ~np.isfinite(K), np.inf, K)
+
+
+def max_frequency(P, direction: complex, cap: float = MAX_RESPONSE_SEGMENTS) -> float:
+    """The largest w for which the point w * ``direction`` needs at most ``cap``
+    segments (:func:`response_segments`; they grow with w), by bisection in log w."""
+    lo, hi = -300.0, 300.0
+    if response_segments(P, 10.0 ** hi * direction)[0] <= cap:
+        return 10.0 ** hi
+    for _ in range(80):
+        mid = 0.5 * (lo + hi)
+        if response_segments(P, 10.0 ** mid * direction)[0] <= cap:
+            lo = mid
+        else:
+            hi = mid
+    return float(10.0 ** lo)
+
+
+def check_band_segments(P, band: float, key: str):
+    """Refuse (ConfigError naming ``key``) a band whose top, the corner -0.01 w + j w of
+    its last rectangle, needs more than MAX_RESPONSE_SEGMENTS segments of the exact
+    plant (applies with --force too: beyond it the numbers are round-off)."""
+    d = -0.01 + 1j
+    if not response_segments(P, band * d)[0] <= MAX_RESPONSE_SEGMENTS:
+        raise ConfigError(key, f"a band up to {max_frequency(P, d):.4g} rad/s (above, "
+                          f"the exact plant needs more than {MAX_RESPONSE_SEGMENTS:.0e} "
+                          "segments at its top: round-off past 2e-9, counts that "
+                          "overflow)", f"{band:.4g} rad/s")
+
+
+#: --omega starts at most this factor below the design model's lowest mode: below it
+#: G(s) is its static limit to (w / w_1)^2 < 1e-12, and its magnitude underflows
+#: (relative errors of 1e289 at 1e-300 rad/s).
+OMEGA_FLOOR = 1e-6
+
+
+def check_frequencies(P, omega, line: float, band: float, w_lowest: float | None = None,
+                      omega_key: str = "--omega"):
+    """Refuse (ConfigError) a frequency response or a band whose top needs more than
+    MAX_RESPONSE_SEGMENTS segments of the exact plant: --band at its corner
+    -0.01 w + j w, --omega along s = w (j + line) (and on the axis for a lossless
+    plant's port check), and an --omega that starts more than 1 / OMEGA_FLOOR below
+    the lowest mode ``w_lowest``. The message gives the admissible frequencies.
+    ``omega_key``: the option to name for the response (the band's, when --omega is
+    its default)."""
+    check_band_segments(P, band, "--band")
+    w_top, w_bottom = float(np.max(omega)), float(np.min(omega))
+    dirs = [(1j + line, f"along s = w (j + {line:g})")]
+    if P.lossless:
+        dirs.append((1j, "on the imaginary axis (the port check)"))
+    for d, where in dirs:
+        if not response_segments(P, w_top * d)[0] <= MAX_RESPONSE_SEGMENTS:
+            w_max = max_frequency(P, d)
+            raise ConfigError(omega_key, f"frequencies up to {w_max:.6g} rad/s {where}: "
+                              f"above, the exact plant needs more than "
+                              f"{MAX_RESPONSE_SEGMENTS:.0e} segments at a point (its "
+                              "round-off, segments x eps, passes 2e-9, and the counts "
+                              "overflow)", f"a top frequency of {w_top:.4g} rad/s"
+                              + (f" with --line {line:g}" if d != 1j else ""))
+    if w_lowest is not None and w_lowest > 0 and w_bottom < OMEGA_FLOOR * w_lowest:
+        raise ConfigError(omega_key, f"frequencies from {OMEGA_FLOOR * w_lowest:.4g} rad/s "
+                          f"({OMEGA_FLOOR:g} times the lowest mode, {w_lowest:.4g} rad/s: "
+                          "below, G is its static limit to 1e-12 and its magnitude "
+                          "underflows)", f"a lowest frequency of {w_bottom:.4g} rad/s")
+
+
+def response_seconds(P, s) -> float:
+    """Seconds of the constant-coefficient frequency response at the points ``s``
+    (:data:`RESPONSE_SECONDS`)."""
+    s = np.atleast_1d(np.asarray(s, complex))
+    idx = np.unique(np.linspace(0, s.size - 1, min(s.size, 200)).round().astype(int))
+    K = response_segments(P, s[idx])
+    if not np.all(np.isfinite(K)):
+        return float("inf")
+    a, b = RESPONSE_SECONDS.get(P.n, tuple(c * (P.n / 4.0) ** 3
+                                           for c in RESPONSE_SECONDS[4]))
+    return float(a * K.max() + b * K.mean() * s.size)
 
 
 def estimate_seconds(P, band: float, omega=None, line: float = 0.05,
                      closed_loop: bool = False) -> dict:
     """Time of ``exact``'s PDE computations from the model of the work they do.
 
-    Constant coefficients: Weyl's count of the roots (measured: design 1's default band,
-    181 open-loop and 221 closed-loop roots, 4.4 s). Varying coefficients: the Magnus
-    steps of the spectra (K segments at the band's top, :data:`STEPS_PER_ROOT` per
-    root, :data:`STEPS_MIN`) and of the frequency response (each point's segments times
-    :data:`FREQUENCY_STEPS`), times :data:`SECONDS_PER_STEP`. Returns seconds and, for
-    varying coefficients, the predicted steps (``exact`` reports the steps it did).
+    Constant coefficients: Weyl's count of the roots of each spectrum (measured:
+    design 1's default band, 181 open-loop and 221 closed-loop roots, 4.4 s), and the
+    frequency response's growth segments (:func:`response_seconds`: along the line and,
+    for a lossless plant, on the axis). Varying coefficients: the Magnus steps of the
+    spectra (K segments at the band's top, :data:`STEPS_PER_ROOT` per root,
+    :data:`STEPS_MIN`) and of the frequency response (each point's segments times
+    :data:`FREQUENCY_STEPS`), times :data:`SECONDS_PER_STEP`. Returns seconds (with the
+    frequency response's part, ``response_seconds``) and, for varying coefficients, the
+    predicted steps (``exact`` reports the steps it did).
     """
     roots = weyl_count(P.pde, band)
     loops = 2.0 if closed_loop else 1.0
     if P.constant:
-        return {"seconds": 1.0 + SECONDS_PER_ROOT * 2.0 * roots, "steps": None}
+        fr = 0.0
+        if omega is not None:
+            w = np.asarray(omega, float)
+            fr = response_seconds(P, w * (1j + line))
+            if P.lossless:
+                fr += response_seconds(P, 1j * w)
+        return {"seconds": 1.0 + SECONDS_PER_ROOT * loops * roots + fr, "steps": None,
+                "response_seconds": fr}
     K = P.band_segments(band)
     steps = loops * K * (STEPS_PER_ROOT * roots + STEPS_MIN)
+    fr_steps = 0.0
     if omega is not None:
         w = np.asarray(omega, float)
         # the segments of a thinned set of points, scaled to all of them
         idx = np.unique(np.linspace(0, w.size - 1, min(w.size, 200)).round().astype(int))
-        steps += FREQUENCY_STEPS * float(P.segments_each(w[idx] * (1j + line)).mean()) * w.size
+        fr_steps = FREQUENCY_STEPS * float(P.segments_each(w[idx] * (1j + line)).mean()) \
+            * w.size
     per = SECONDS_PER_STEP.get(P.n, SECONDS_PER_STEP[4] * (P.n / 4.0) ** 3)
-    return {"seconds": 1.0 + per * steps, "steps": float(steps)}
+    return {"seconds": 1.0 + per * (steps + fr_steps), "steps": float(steps + fr_steps),
+            "response_seconds": per * fr_steps}
 
 
 def check_band(band: float, w_design: float, key: str, force: bool = False,

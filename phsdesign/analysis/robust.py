@@ -170,8 +170,7 @@ def evaluate(cfg: dict, sample: dict, controllers: dict, spec: RobustSpec,
     for label, ctrl in controllers.items():
         with blas_threads(plant.n + ctrl.n):
             loop = verify_pair(plant, ctrl)
-        row = {"controller": label, "sample": sample["sample"],
-               "abscissa": loop.max_real, "noise_floor": loop.noise_floor,
+        row = {"controller": label, "sample": sample["sample"], **loop_measures(loop, ctrl),
                "verdict": loop.verdict, "stable": loop.stable,
                "certificate_holds": None if loop.certificate is None else
                bool(loop.certificate["holds"])}
@@ -180,6 +179,26 @@ def evaluate(cfg: dict, sample: dict, controllers: dict, spec: RobustSpec,
                                  else None))
         rows.append(row)
     return rows
+
+
+def loop_measures(loop, ctrl: Controller) -> dict:
+    """What a sample's row says about its loop. A continuous loop: its spectral
+    abscissa (max Re lambda) and noise floor. A sampled-data loop is judged on its
+    spectral radius rho (``spectral_radius``, ``radius_noise_floor``: the verdict's
+    numbers); its ``abscissa`` is then that of the continuous-time equivalent,
+    max Re log(z) / dt = ln(rho) / dt [1/s] (exactly Re lambda for z = e^(lambda dt)),
+    with the radius' noise floor carried over (noise / (rho dt)), so that one column
+    has one unit and one sign rule (stable below 0) for every controller."""
+    if not loop.discrete:
+        return {"domain": "continuous", "abscissa": loop.max_real,
+                "noise_floor": loop.noise_floor, "spectral_radius": None,
+                "radius_noise_floor": None}
+    rho, dt = loop.spectral_radius, ctrl.dt
+    with np.errstate(divide="ignore"):
+        a = float(np.log(rho) / dt) if rho > 0 else float("-inf")
+    return {"domain": "discrete", "abscissa": a,
+            "noise_floor": float(loop.noise_floor / (rho * dt)) if rho > 0 else 0.0,
+            "spectral_radius": rho, "radius_noise_floor": loop.noise_floor}
 
 
 def _simulate(cfg, plant, ctrl: Controller, model) -> dict:

@@ -44,11 +44,14 @@ The exit status (:attr:`VerifyResult.exit_status`) is 0 when the controller's ve
 starts with ``stable`` and 1 otherwise; the baseline never changes it (it is expected
 to fail on refined plants).
 
-Scale: dense LAPACK eigenvalues up to ``DENSE_MAX`` closed-loop states. Beyond, the
-plant is assembled sparse (it is banded, the coupling to the controller has rank
-<= 2m), the certificate is evaluated blockwise and exactly, and only the closed-loop
-eigenvalues near the imaginary axis in a frequency band are computed (shift-invert
-Arnoldi, scipy.sparse.linalg.eigs, with left eigenvectors for the condition numbers).
+Scale: dense LAPACK eigenvalues up to ``DENSE_MAX`` closed-loop states, and beyond
+wherever their estimate is the smaller (up to ``DENSE_HARD_MAX``: a dense controller
+block, such as an external controller of order 3000, makes every shift of the sparse
+route a dense LU; :func:`pick_method`). Otherwise the plant is assembled sparse (it
+is banded, the coupling to the controller has rank <= 2m), the certificate is
+evaluated blockwise and exactly, and only the closed-loop eigenvalues near the
+imaginary axis in a frequency band are computed (shift-invert Arnoldi,
+scipy.sparse.linalg.eigs, with left eigenvectors for the condition numbers).
 In that mode the spectrum is never complete, so ``stable`` rests on the certificate:
 the best verdict is ``stable (certificate; eigenvalues at noise level)``, and the
 least damped modes of the SPR loop (at the top of the refined spectrum, |Re| far
@@ -179,6 +182,28 @@ class LoopResult:
         return out
 
 
+def verdict_text(loop: LoopResult, dt: float | None = None) -> str:
+    """One line of a loop's eigenvalue verdict, as ``verify`` prints it: the spectral
+    abscissa (a discrete loop: the spectral radius) with its noise floor, the verdict,
+    and the certificate's bound where there is one."""
+    s = loop.spectrum
+    if loop.discrete:
+        head = (f"spectral radius {s.radius:.8f}" + (f" (dt = {dt:g} s)" if dt else "")
+                + f", noise floor {loop.noise_floor:.1e}")
+    else:
+        head = f"max Re lambda = {s.max_real:+.4e}, noise floor {loop.noise_floor:.1e}"
+    c = loop.certificate
+    if c is None:
+        cert = "no certificate (no port-Hamiltonian form" + (
+            " or a discrete controller)" if loop.discrete else ")")
+    else:
+        cert = (f"certificate ({'holds' if c['holds'] else 'FAILS'}: residual "
+                f"{c['relative_residual']:.1e}, lambda_max {c['lambda_max_sym']:.1e} <= "
+                f"{c['lambda_max_tolerance']:.1e}) proves max Re <= "
+                f"{c['abscissa_bound']:.1e}")
+    return f"{head}: {loop.verdict}; {cert}"
+
+
 def decide(spec: Spectrum, cert: dict | None) -> str:
     """The verdict rules of the module docstring."""
     if spec.discrete:
@@ -198,9 +223,34 @@ def decide(spec: Spectrum, cert: dict | None) -> str:
         else VERDICT_UNDETERMINED
 
 
-def pick_method(method: str, n_total: int, discrete: bool = False) -> str:
-    """``auto``: dense up to DENSE_MAX closed-loop states, sparse beyond (discrete
-    loops: dense always)."""
+def band_modes(n_total: int, controller_order: int = 0, cfg: dict | None = None) -> float:
+    """Closed-loop eigenvalues (upper half plane) that the sparse band search meets in
+    its default band, twice the design model's largest frequency: every mode of the
+    controller (order / 2, at most) and about as many plant modes as the design model
+    has states (plant.n_c of ``cfg``), at most half the plant's states."""
+    n = n_total - controller_order
+    n0 = cfg["plant"]["n_c"] if cfg is not None else n / 2
+    return controller_order / 2.0 + min(n / 2.0, float(n0))
+
+
+def loop_estimate(n_total: int, dense: bool, controller_order: int = 0,
+                  cfg: dict | None = None, dense_plant: bool = False):
+    """:func:`phsdesign.limits.closed_loop` of one verification: the controller's dense
+    block (and a dense plant family's whole plant) in the sparse route."""
+    from .. import limits
+
+    block = controller_order + (n_total - controller_order if dense_plant else 0)
+    return limits.closed_loop(n_total, dense, block,
+                              band_modes(n_total, controller_order, cfg))
+
+
+def pick_method(method: str, n_total: int, discrete: bool = False,
+                controller_order: int = 0, cfg: dict | None = None) -> str:
+    """``auto``: dense up to DENSE_MAX closed-loop states; beyond, the faster of the two
+    by their estimates (:func:`loop_estimate`: a controller of order 3000 makes the
+    sparse route's LU dense at every shift, and the dense route is then ten times
+    faster), sparse when dense is not possible (above DENSE_HARD_MAX). Discrete loops:
+    dense always."""
     if method not in METHODS:
         raise ConfigError("method (--method)", f"one of {list(METHODS)}", repr(method))
     if discrete:
@@ -209,28 +259,45 @@ def pick_method(method: str, n_total: int, discrete: bool = False) -> str:
                               "controller (the sampled plant is a dense matrix)", "'sparse'")
         method = "dense"
     if method == "auto":
-        return "dense" if n_total <= DENSE_MAX else "sparse"
+        if n_total <= DENSE_MAX:
+            return "dense"
+        if n_total > DENSE_HARD_MAX:
+            return "sparse"
+        dense_plant = cfg is not None and config_mod.dense_discretization(cfg["plant"])
+        d = loop_estimate(n_total, True, controller_order, cfg).seconds
+        sp = loop_estimate(n_total, False, controller_order, cfg, dense_plant).seconds
+        return "dense" if d <= sp else "sparse"
     if method == "dense" and n_total > DENSE_HARD_MAX:
         raise ConfigError("method (--method)", f"'sparse' or 'auto' for more than "
                           f"{DENSE_HARD_MAX} closed-loop states", f"'dense' with {n_total}")
     return method
 
 
-def estimate(ctrl: Controller, sizes, method: str = "auto", cfg: dict | None = None):
-    """:class:`~phsdesign.limits.Estimate` of verifying ``ctrl`` on plants of ``sizes``
-    (the closed loops, dense or sparse as :func:`pick_method` picks them). With the
-    plant's ``cfg``, a dense discretization (spectral, consistent mass) is estimated as
-    dense, its assembly included: its sparse route holds dense matrices."""
+def estimate(ctrl: Controller, sizes, method: str = "auto", cfg: dict | None = None,
+             baseline_order: int | None = None, passivity_test: bool = True):
+    """:class:`~phsdesign.limits.Estimate` of verifying ``ctrl`` on plants of ``sizes``:
+    the closed loops, dense or sparse as :func:`pick_method` picks them, with the
+    controller's order in both (:func:`loop_estimate`: its dense block makes every
+    shift of the sparse route cost a dense LU), the baseline's loops (a controller of
+    ``baseline_order``), the plants' assembly and the passivity tests. With the plant's
+    ``cfg``, a dense discretization (spectral, consistent mass) enters the sparse route
+    as a dense block too: its sparse route holds dense matrices."""
     from .. import limits
 
     dense_plant = cfg is not None and config_mod.dense_discretization(cfg["plant"])
+    orders = [ctrl.n] + ([int(baseline_order)] if baseline_order is not None else [])
     total = None
     for n in sizes:
-        N = int(n) + ctrl.n
-        e = limits.closed_loop(N, dense_plant or
-                               pick_method(method, N, ctrl.discrete) == "dense")
-        e = e + limits.plant_assembly(int(n), dense_plant)
-        total = e if total is None else total + e
+        for order in orders:
+            N = int(n) + order
+            dense = pick_method(method, N, ctrl.discrete, order, cfg) == "dense"
+            e = loop_estimate(N, dense, order, cfg, dense_plant)
+            total = e if total is None else total + e
+        total = total + limits.plant_assembly(int(n), dense_plant)
+    if passivity_test:
+        for order in orders:
+            e = limits.passivity(order)
+            total = e if total is None else total + e
     return total
 
 
@@ -241,6 +308,10 @@ def verify_pair(plant: PHSystem, ctrl: Controller, method: str = "dense",
     every pair: designs, baselines, reduced, discrete and external controllers."""
     label = label or f"{ctrl.name} ({ctrl.kind})"
     if ctrl.discrete:
+        from .digital import check_sample_time
+
+        check_sample_time(ctrl.dt, plant, None,
+                          f"{ctrl.info.get('source', 'controller ' + repr(ctrl.name))} (dt)")
         Acl, _ = discrete_loop(plant, ctrl)
         spec = dense_spectrum(Acl, discrete=True)
         return LoopResult(label, spec, None, None, None, decide(spec, None))
@@ -313,7 +384,8 @@ class VerifyResult:
         for pre, lr in loops:
             out.update({f"{pre}eig_closed_loop": lr.spectrum.eig,
                         f"{pre}eig_error_bound": lr.spectrum.bounds,
-                        f"{pre}max_real": np.float64(lr.max_real),
+                        f"{pre}max_real": np.float64(np.nan if lr.discrete
+                                                      else lr.max_real),
                         f"{pre}noise_floor": np.float64(lr.noise_floor),
                         f"{pre}certificate_residual": np.float64(lr.certificate_residual),
                         f"{pre}stable": np.bool_(lr.stable)})
@@ -487,9 +559,19 @@ def verify(source, n_c: int, baseline=None, method: str = "auto", band: tuple | 
                 else "plant")
     t["load"] = time.perf_counter() - t0
     n_c = check_size(cfg, n_c)
-    meth = pick_method(method, n_c + ctrl.n, ctrl.discrete)
+    meth = pick_method(method, n_c + ctrl.n, ctrl.discrete, ctrl.n, cfg)
     dmodel = design_model(src, cfg, config, overrides)
     w_design = design_frequency(dmodel)
+    wb = check_exact_option(exact, ctrl, w_design, src)
+    Pe = None
+    if wb is not None:  # refused or accepted before the work, not after the loops
+        from ..plant.exact import exact_plant
+        from .pde_spectrum import check_band, check_band_segments
+
+        Pe = exact_plant(cfg)
+        key = "--exact-band" if exact is not True else "--exact"
+        check_band(wb, w_design, key, force, plant=Pe)
+        check_band_segments(Pe, wb, key)
     if band is not None:
         band = tuple(float(b) for b in band)
         if not (len(band) == 2 and 0 <= band[0] < band[1] and np.isfinite(band[1])):
@@ -522,8 +604,8 @@ def verify(source, n_c: int, baseline=None, method: str = "auto", band: tuple | 
         t0 = time.perf_counter()
         blabel = ("LQG (dual LQR observer)" if bl_ctrl.kind == "lqg"
                   else f"{bl_ctrl.name} ({bl_ctrl.kind})")
-        bl = verify_pair(Ph, bl_ctrl, pick_method(method, n_c + bl_ctrl.n, bl_ctrl.discrete),
-                         band, blabel)
+        bl = verify_pair(Ph, bl_ctrl, pick_method(method, n_c + bl_ctrl.n, bl_ctrl.discrete,
+                                                  bl_ctrl.n, cfg), band, blabel)
         t["baseline"] = time.perf_counter() - t0
         if baseline_passivity is not None:
             bpas = baseline_passivity
@@ -533,18 +615,11 @@ def verify(source, n_c: int, baseline=None, method: str = "auto", band: tuple | 
         ctrl.info.get("design_n_c")
     low = low_band_decay(loop, low_band_frequency(dmodel, w_design))
     ex = None
-    if exact:
-        from ..plant.exact import exact_plant
-        from .pde_spectrum import BAND_FACTOR, check_band, pde_loop, pde_loop_summary
+    if wb is not None:
+        from .pde_spectrum import pde_loop, pde_loop_summary
 
         t0 = time.perf_counter()
-        wb = BAND_FACTOR * w_design if exact is True else float(exact)
-        if not (np.isfinite(wb) and wb > 0):
-            raise ConfigError("--exact", "a positive band [rad/s]", repr(exact))
-        Pe = exact_plant(cfg)
-        check_band(wb, w_design, "--exact-band", force, plant=Pe)
-        seeds = loop.spectrum.eig if not loop.discrete else ()
-        ex = pde_loop_summary(*pde_loop(Pe, ctrl, wb, w_design, seeds))
+        ex = pde_loop_summary(*pde_loop(Pe, ctrl, wb, w_design, loop.spectrum.eig))
         t["exact"] = time.perf_counter() - t0
     return VerifyResult(name=ctrl.name, model=cfg["plant"]["model"], source=src.path,
                         design_n_c=design_n, controller_order=ctrl.n, n_c=n_c,
@@ -552,6 +627,37 @@ def verify(source, n_c: int, baseline=None, method: str = "auto", band: tuple | 
                         baseline_passivity=bpas, baseline_info=info,
                         controller=ctrl.summary(), config=cfg, folder=src.folder,
                         timings=t, low_band=low, exact=ex)
+
+
+def check_exact_band(value) -> float:
+    """The band of ``--exact-band``: a finite number > 0 [rad/s] (0 is refused, not
+    read as "no exact part")."""
+    try:
+        wb = float(value)
+    except (TypeError, ValueError):
+        wb = float("nan")
+    if isinstance(value, bool) or not (np.isfinite(wb) and wb > 0):
+        raise ConfigError("--exact-band", "a band > 0 [rad/s] (finite)", repr(value))
+    return wb
+
+
+def check_exact_option(exact, ctrl: Controller, w_design: float, src=None) -> float | None:
+    """The band of ``verify --exact`` [rad/s], or None without it: ``exact`` is False or
+    None (no exact part), True (the default band, BAND_FACTOR times the design model's
+    largest frequency ``w_design``) or a band > 0. A band of 0 is refused, not read as
+    "no exact part"; so is a discrete controller (the PDE loop is continuous-time)."""
+    from .pde_spectrum import BAND_FACTOR
+
+    if exact is None or exact is False:
+        return None
+    wb = BAND_FACTOR * w_design if exact is True else check_exact_band(exact)
+    if ctrl.discrete:
+        where = f" ({src.path})" if src is not None and src.path is not None else ""
+        raise ConfigError("--exact", "a continuous controller (dt = 0): the closed loop "
+                          "with the PDE is continuous-time; a sampled-data controller is "
+                          "verified on discretized plants (without --exact)",
+                          f"a discrete controller{where} with dt = {ctrl.dt:g} s")
+    return wb
 
 
 def parse_sweep(text: str) -> list[int]:
@@ -591,7 +697,9 @@ def sweep(source, sizes, baseline=None, method: str = "auto", band: tuple | None
 def sweep_arrays(results) -> dict:
     """The verify_sweep.npz contract: one entry per plant size."""
     out = {"n_c": np.array([r.n_c for r in results], dtype=np.int64),
-           "max_real": np.array([r.loop.max_real for r in results]),
+           # a sampled-data loop has no abscissa (its verdict is on the spectral radius)
+           "max_real": np.array([np.nan if r.loop.discrete else r.loop.max_real
+                                 for r in results]),
            "noise_floor": np.array([r.loop.noise_floor for r in results]),
            "certificate_residual": np.array([r.loop.certificate_residual for r in results]),
            "stable": np.array([r.stable for r in results])}
@@ -608,7 +716,10 @@ def sweep_arrays(results) -> dict:
 def sweep_summary(results) -> dict:
     rows = []
     for r in results:
-        row = {"n_c": r.n_c, "verdict": r.verdict, "max_real": r.loop.max_real,
+        row = {"n_c": r.n_c, "verdict": r.verdict,
+               "domain": "discrete" if r.loop.discrete else "continuous",
+               "max_real": None if r.loop.discrete else r.loop.max_real,
+               "spectral_radius": r.loop.spectral_radius if r.loop.discrete else None,
                "noise_floor": r.loop.noise_floor,
                "certificate_residual": r.loop.certificate_residual}
         if r.baseline is not None:

@@ -54,8 +54,12 @@ def _task(cfg, spec, i, controllers, design_cfg, points_dir, key, force):
     target = Path(points_dir) / f"{key}.json"
     if target.exists() and not force:
         try:
-            return json.loads(target.read_text())
-        except (OSError, ValueError):
+            done = json.loads(target.read_text())
+            # a point stored before rows had a domain holds max Re z of a sampled-data
+            # loop as its abscissa: redo it
+            if all("domain" in r for r in done["rows"]):
+                return done
+        except (OSError, ValueError, KeyError, TypeError):
             pass  # unreadable: redo
     from .. import files as io
 
@@ -86,13 +90,20 @@ class RobustResult:
             return {}
         a = np.array([r["abscissa"] for r in rs])
         k = int(np.argmax(a))
-        out = {"fraction_stable": float(np.mean([r["stable"] for r in rs])),
+        out = {"domain": rs[0].get("domain", "continuous"),
+               "fraction_stable": float(np.mean([r["stable"] for r in rs])),
                "worst_abscissa": float(a[k]), "worst_sample": int(rs[k]["sample"]),
                "abscissa_quantiles": dict(zip(("q05", "q50", "q95"),
                                               np.quantile(a, [0.05, 0.5, 0.95]).tolist(),
                                               strict=True)),
                "certificate_holds_fraction": None if rs[0]["certificate_holds"] is None
                else float(np.mean([bool(r["certificate_holds"]) for r in rs]))}
+        if out["domain"] == "discrete":  # the verdict's own number: the spectral radius
+            rho = np.array([r["spectral_radius"] for r in rs], dtype=float)
+            out.update({"worst_spectral_radius": float(rho[k]),
+                        "spectral_radius_quantiles": dict(zip(
+                            ("q05", "q50", "q95"),
+                            np.quantile(rho, [0.05, 0.5, 0.95]).tolist(), strict=True))})
         for m in ("final_tip_displacement", "settling_time_2pct", "peak_observer_error"):
             v = np.array([r[m] for r in rs if r.get(m) is not None], dtype=float)
             if v.size:
@@ -183,7 +194,11 @@ def csv_text(res: RobustResult) -> str:
         cols += [f"factor_{nm}" for nm in names]
     taus = sorted({k for s in res.samples for k in s["taus"]})
     cols += [f"tau_{k}" for k in taus]
-    cols += ["abscissa", "noise_floor", "verdict", "stable", "certificate_holds"]
+    discrete = any(r.get("domain") == "discrete" for r in res.rows)
+    cols += ["abscissa", "noise_floor"]
+    if discrete:  # the verdict's numbers for a sampled-data loop
+        cols += ["spectral_radius", "radius_noise_floor"]
+    cols += ["verdict", "stable", "certificate_holds"]
     metrics = ["final_tip_displacement", "settling_time_2pct", "peak_observer_error"]
     if res.spec.simulate:
         cols += metrics
@@ -202,8 +217,13 @@ def csv_text(res: RobustResult) -> str:
         else:
             vals += [f"{s['factors'][nm]:.8g}" for nm in names]
         vals += [f"{s['taus'][k]:.6g}" for k in taus]
-        vals += [f"{r['abscissa']:.6g}", f"{r['noise_floor']:.3g}", r["verdict"],
-                 r["stable"], "" if r["certificate_holds"] is None else r["certificate_holds"]]
+        vals += [f"{r['abscissa']:.6g}", f"{r['noise_floor']:.3g}"]
+        if discrete:
+            vals += ["" if r.get("spectral_radius") is None else f"{r['spectral_radius']:.10g}",
+                     "" if r.get("radius_noise_floor") is None
+                     else f"{r['radius_noise_floor']:.3g}"]
+        vals += [r["verdict"], r["stable"],
+                 "" if r["certificate_holds"] is None else r["certificate_holds"]]
         if res.spec.simulate:
             vals += ["" if r.get(m) is None else f"{r[m]:.6g}" for m in metrics]
         w.writerow(vals)

@@ -47,8 +47,11 @@ def robust(
     from .. import files
     from ..analysis.robust import RobustSpec, parse_damping
     from ..batch.robust import run_robust, write_robust
+    from ..paths import check_path, check_source
 
     t0 = time.perf_counter()
+    check_source(controller)
+    check_path(config, "--config")
     spec = RobustSpec(samples=samples, spread=spread, profile=profile, seed=seed, n_c=nc,
                       damping=parse_damping(damping), simulate=simulate_)
     src = files.load_source(controller)
@@ -103,7 +106,9 @@ def sweep(
 ):
     """Sweep config keys over a grid: design (+ verify) every point, in parallel."""
     from ..batch import sweep as sweep_mod
+    from ..paths import check_path
 
+    check_path(config, "CONFIG")
     if sweep_mod.is_sweep_file(config):
         spec = sweep_mod.load_sweep_file(config)
         if grid:

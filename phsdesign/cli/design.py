@@ -11,8 +11,10 @@ from ._common import ForceOpt, SetOpt, command, say
 
 
 def _load(config: Path, overrides):
+    from ..paths import check_path
     from ..spec.config import load_config
 
+    check_path(config, "CONFIG")
     return load_config(config, overrides or ())
 
 

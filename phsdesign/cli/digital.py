@@ -47,27 +47,34 @@ def digital(
     """
     from .. import files
     from ..analysis import digital as D
+    from ..paths import check_path, check_source
     from ..synthesis.digital import METHODS
 
     t0 = time.perf_counter()
+    check_source(controller)
+    check_path(config, "--config")
     methods = list(METHODS) if method == "all" else [method]
     if method != "all" and method not in METHODS:
         raise ConfigError("--method", f"one of {list(METHODS)} or 'all'", repr(method))
     dts = D.parse_dt_sweep(sweep_dt) if sweep_dt is not None else None
     src = files.load_source(controller)
     from .. import limits
+    from ..analysis.verify import plant_config
 
-    n_plant = nc if nc is not None else 200
-    runs = len(methods) * (1 + (3 * len(dts) if dts is not None else 0))
-    limits.check(limits.repeat(limits.closed_loop(n_plant + src.controller.n, dense=True),
-                               runs), "--nc" if dts is None else "--sweep-dt", force)
+    cfg = plant_config(src, config, set_ or ())
+    limits.check(D.estimate(src.controller, cfg, nc, methods, delay, dts),
+                 "--nc" if dts is None else "--sweep-dt", force)
     outdir = files.check_output_dir(default_out(src, out))
     res = D.digital(src, dt, methods, delay=delay, n_c=nc, config=config,
                     overrides=set_ or (), prewarp=prewarp, sweep=dts)
+    from ..analysis.verify import verdict_text
+
     say(f"controller: {src.path} ({src.controller.kind}, order {src.controller.n});"
-        f" plant n = {res.plant_n_c} ({'lossless' if res.lossless else 'damped'}), "
-        f"continuous loop max Re lambda {res.continuous_abscissa:+.4e}")
-    say(f"dt = {dt:g} s (Nyquist {np.pi / dt:.4g} rad/s), delay {delay}:")
+        f" plant n = {res.plant_n_c} ({'lossless' if res.lossless else 'damped'})")
+    say(f"  continuous loop: {verdict_text(res.continuous)}")
+    lo, hi = res.dt_bounds[:2]
+    say(f"dt = {dt:g} s (Nyquist {np.pi / dt:.4g} rad/s; sample times in [{lo:.3g}, "
+        f"{hi:.3g}] s resolve this loop), delay {delay}:")
     for lp in res.loops:
         p = lp.passivity
         pr = ("SPR" if p.strictly_positive_real else "PR, not strictly" if p.positive_real
@@ -80,6 +87,8 @@ def digital(
                      + ("above" if u["above_nyquist"] else "below")
                      + " the Nyquist frequency)")
         say(line)
+        if lp.passivity_note:
+            say(f"    note: {lp.passivity_note}")
     if res.sweep is not None:
         for m, v in res.sweep["max_dt"].items():
             say(f"  {m:15s} " + (f"stable for every dt <= {v:.4g} s on the grid "

@@ -45,8 +45,11 @@ def exact_cmd(
     band has Re >= 0; 1 otherwise.
     """
     from ..analysis import exact as X
+    from ..paths import check_path
 
     t0 = time.perf_counter()
+    check_path(target, "TARGET")
+    check_path(config, "--config")
     is_cfg = target.suffix in (".yaml", ".yml")
     src = None
     if not is_cfg:
@@ -92,9 +95,18 @@ def exact_cmd(
         lo = ", ".join(f"{z.real:.4g}{z.imag:+.6g}j" for z in cl.roots[:3])
         say(f"  closed loop with the PDE: {cl.roots.size} poles, "
             f"{'certified' if cl.certified else 'NOT certified'}; lowest {lo}")
-        say(f"    max Re in the band {cl.roots.real.max():+.4e}: "
-            + ("stable in the band" if res.stable_in_band else "NOT stable in the band"
-                      if cl.certified else "not certified"))
+        from ..analysis.pde_spectrum import abscissa_bound
+
+        j = int(np.argmax(cl.roots.real))
+        est = None if cl.error_estimate is None else float(cl.error_estimate[j])
+        bound = abscissa_bound(cl)
+        say(f"    max Re in the band {cl.roots.real.max():+.4e}"
+            + (f" (error estimate {est:.1e}; every pole's Re + estimate <= {bound:+.3e})"
+               if est is not None else "") + ": "
+            + ("stable in the band" if res.stable_in_band else
+               "not certified" if not cl.certified else
+               "NOT stable in the band" if cl.roots.real.max() >= 0 else
+               "undetermined (a pole within its error estimate of the axis)"))
         dl = res.design_loop
         if dl is not None:
             say(f"    design loop (model + controller): its {dl['modes']} lowest poles "
@@ -108,7 +120,11 @@ def exact_cmd(
         for r in res.refined:
             pde = r.get("pde_abscissa_below_w_end")
             be = r.get("abscissa_over_nearest_branch_end")
-            say(f"    refined n = {r['n_c']}: abscissa {r['abscissa']:+.3e} at "
+            cert = ("" if r.get("certificate_bound") is None else
+                    f"; certificate {'holds' if r['certificate_holds'] else 'FAILS'}, "
+                    f"proves <= {r['certificate_bound']:.1e}")
+            say(f"    refined n = {r['n_c']}: abscissa {r['abscissa']:+.3e} (noise floor "
+                f"{r['noise_floor']:.1e}{cert}: {r['verdict']}) at "
                 f"{r['abscissa_frequency']:.4g} rad/s"
                 + (f" ({be:.3f} x a branch end 2c/h of its grid)"
                           if be and abs(be - 1) < 0.1 else "")

@@ -55,9 +55,12 @@ def reduce(
     from ..analysis import simulate as sim_mod
     from ..analysis.verify import plant_config
     from ..controller import check_ports
+    from ..paths import check_path, check_source
     from ..synthesis.reduce import METHODS, check_reducible
 
     t0 = time.perf_counter()
+    check_source(controller)
+    check_path(config, "--config")
     chosen = [k for k, v in (("--order", order), ("--tolerance", tolerance),
                              ("--sweep", sweep_)) if v is not None]
     if len(chosen) != 1:

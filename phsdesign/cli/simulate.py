@@ -63,9 +63,13 @@ def simulate(
     from .. import files
     from ..analysis import simulate as sim_mod
     from ..analysis.verify import plant_config
+    from ..paths import check_path, check_source
     from ..spec.config import parse_override
 
     t0 = time.perf_counter()
+    check_source(controller)
+    check_path(config, "--config")
+    check_path(compare, "--compare")
     set_ = with_discretization(set_, discretization)
     src = files.load_source(controller)
     if controller is None:

@@ -7,6 +7,7 @@ from pathlib import Path
 
 import typer
 
+from ..errors import ConfigError
 from ._common import (
     ConfigOpt,
     DiscretizationOpt,
@@ -125,8 +126,16 @@ def verify_cmd(
     """
     from .. import files
     from ..analysis import verify as V
+    from ..paths import check_path, check_source
 
     t0 = time.perf_counter()
+    check_source(controller)
+    check_path(config, "--config")
+    if exact_band is not None and not exact:
+        raise ConfigError("--exact-band", "only with --exact (the band of the PDE loop's "
+                          "poles)", f"--exact-band {exact_band:g} without --exact")
+    if exact_band is not None:
+        V.check_exact_band(exact_band)
     set_ = with_discretization(set_, discretization)
     src = files.load_source(controller)
     say(f"controller: {src.path} ({src.controller.kind}, order {src.controller.n}"
@@ -149,8 +158,30 @@ def verify_cmd(
         V.check_size(cfg, n, key="--sweep")
     from .. import limits
 
-    limits.check(V.estimate(src.controller, [*(sizes or []), *swept], method, cfg),
-                 "--sweep" if swept else "--nc", force)
+    ctrl = src.controller
+    every = [*(sizes or []), *swept]
+    if exact and ctrl.discrete:
+        V.check_exact_option(True, ctrl, 1.0, src)
+    picked = {V.pick_method(method, n + ctrl.n, ctrl.discrete, ctrl.n, cfg) for n in every}
+    if band is not None and "sparse" not in picked:
+        raise ConfigError("--band", "only where the sparse route runs (--method sparse, "
+                          f"or auto beyond {V.DENSE_MAX} closed-loop states when it is "
+                          "the faster): dense eigenvalues are the whole spectrum",
+                          f"--band {band:g} with dense eigenvalues at every size")
+    bl_order = None
+    if baseline is not None:
+        bl_order = (src.design_model.n if src.design_model is not None
+                    else cfg["plant"]["n_c"])
+    est = V.estimate(ctrl, every, method, cfg, baseline_order=bl_order)
+    limits.check(est, "--sweep" if swept else "--nc", force)
+    if method == "sparse" and every:
+        dense_s = V.estimate(ctrl, every, "dense", cfg, baseline_order=bl_order,
+                             passivity_test=False).seconds
+        if max(n + ctrl.n for n in every) <= V.DENSE_HARD_MAX and \
+                est.seconds > 2.0 * dense_s:
+            say(f"note: --method sparse is estimated at {limits._fmt_time(est.seconds)} "
+                f"here, dense at {limits._fmt_time(dense_s)} (and dense eigenvalues are "
+                "the whole spectrum); --method auto picks the faster")
     bnd = None if band is None else (0.0, band)
     outdir = files.check_output_dir(default_out(src, out))
     status = 0
