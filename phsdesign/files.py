@@ -298,12 +298,16 @@ def resolve_design_path(design=None) -> Path:
 
 def load_design_files(design=None) -> tuple[Path, dict, dict]:
     """(folder, resolved config, arrays) of a written design; ConfigError if corrupt."""
+    from .controller import check_npz_declared
     from .spec.config import read_yaml, resolve
 
     p = resolve_design_path(design)
     for _ in range(5):  # a re-design may swap the folder between the two reads
         ident = _identity(p)
         cfg = resolve(read_yaml(p / "config.yaml"), check_files=False)
+        # the sizes its headers declare, before a byte of the data is read: a design.npz
+        # of compressed zeros declaring 30000 x 30000 arrays is refused here (exit 2)
+        check_npz_declared(p / "design.npz", str(p / "design.npz"), "Ac")
         try:
             with np.load(p / "design.npz", allow_pickle=False) as z:
                 arrays = {k: z[k] for k in z.files}

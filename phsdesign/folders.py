@@ -414,6 +414,8 @@ class FolderTransaction:
             os.chmod(self.stage, 0o777 & ~_UMASK)
             atomic_write_text(self.stage / MARKER, MARKER_TEXT.format(kind=self.kind))
         except BaseException:
+            if self.stage is not None:  # a Ctrl-C while the staging folder was made
+                _rmtree(self.stage)
             self._lock.__exit__(None, None, None)
             raise
         return self

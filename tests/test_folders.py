@@ -248,10 +248,14 @@ def _other(which):
     return "new" if which == "old" else "old"
 
 
-def _kill_trials(tmp_path, refs, start, sig, trials, seed):
+def _kill_trials(tmp_path, refs, start, sig, trials, seed, at_event=0):
     """Designs into a folder holding the other design, each signalled after a seeded
     random delay; after a kill that left a staging folder (and after the last one) a
-    design run to its end. Returns the tally of the moments the signals landed."""
+    design run to its end. Returns the tally of the moments the signals landed.
+
+    The first ``at_event`` trials are signalled at the moment their staging folder is
+    seen, so that the design's own window gets signals whatever the load (the random
+    delays come from the reference runs' durations, measured under another load)."""
     out = tmp_path / "d"
     shutil.copytree(refs["old"].folder, out)
     cur = "old"
@@ -262,14 +266,14 @@ def _kill_trials(tmp_path, refs, start, sig, trials, seed):
         nxt = _other(cur)
         before = _snapshot(out)
         run = start(_design(out, ARGS[nxt]), tmp_path)
-        if sig == signal.SIGINT or i % 2:
+        if i < at_event or sig == signal.SIGINT or i % 2:
             # from the moment the command holds the folder (the interpreter's start-up,
             # before phsdesign's handler, is not the command's); for SIGKILL every
             # other trial, so that the design's own window gets signals however short
             # it is against the start-up (it shrank when the LQR stopped importing
             # python-control)
             base = _until(lambda: _leftovers(out), run, 60, "staging folder")
-            delay = u * 1.15 * (refs[nxt].total_s - refs[nxt].stage_s)
+            delay = 0.0 if i < at_event else u * 1.15 * (refs[nxt].total_s - refs[nxt].stage_s)
         else:
             base, delay = run.t0, u * 1.15 * refs[nxt].total_s
         while run.poll() is None and time.monotonic() < base + delay:
@@ -317,14 +321,14 @@ def _kill_trials(tmp_path, refs, start, sig, trials, seed):
 
 
 def test_sigint_at_random_moments_of_design(tmp_path, refs, start):
-    tally = _kill_trials(tmp_path, refs, start, signal.SIGINT, trials=7, seed=0)
+    tally = _kill_trials(tmp_path, refs, start, signal.SIGINT, trials=7, seed=0, at_event=3)
     print("SIGINT", dict(tally))
     # the delays cover the design: most signals land while the staging folder is written
     assert tally["during the design"] >= 3, tally
 
 
 def test_sigkill_at_random_moments_of_design(tmp_path, refs, start):
-    tally = _kill_trials(tmp_path, refs, start, signal.SIGKILL, trials=7, seed=1)
+    tally = _kill_trials(tmp_path, refs, start, signal.SIGKILL, trials=7, seed=1, at_event=2)
     print("SIGKILL", dict(tally))
     assert tally["during the design"] >= 2, tally
     # a killed design cannot clean up: its staging folder stays for the next one
@@ -364,12 +368,13 @@ def test_second_design_into_a_locked_folder_fails_at_once(tmp_path, refs, start)
 
 def test_two_designs_started_together_leave_one_design(tmp_path, refs, start):
     """The issue's original scenario ("two design runs into the same --out leave a
-    folder mixed from both"), ten times, both started at once."""
+    folder mixed from both"), six times, both started at once (the lock's refusal
+    itself is forced by a held first design in the test above)."""
     out = tmp_path / "d"
     names = {"x": sorted(set(refs["old"].names) - {"eigenvalues.png"}),
              "y": refs["new"].names}
     tally = Counter()
-    for i in range(10):
+    for i in range(6):
         order = ("x", "y") if i % 2 == 0 else ("y", "x")
         runs = {w: start(_design(out, CHEAP[w]), tmp_path) for w in order}
         rcs = {w: r.wait(60) for w, r in runs.items()}

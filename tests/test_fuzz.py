@@ -442,7 +442,7 @@ DEPTHS = st.integers(1, 120) | st.sampled_from([200, 330, 500, 990, 1000, 1500, 
 NEST_KINDS = st.sampled_from(["flow-list", "flow-map", "block-list", "block-map", "compact"])
 
 
-@fuzz(40)
+@fuzz(20)  # each deep document takes ~0.2 s to refuse; make fuzz runs 50x as many
 @given(kind=NEST_KINDS, depth=DEPTHS,
        key=st.sampled_from(["", "name", "plant", "plant.domain", "plant.parameters.T",
                             "plant.damping", "plant.damping.viscous", "design.lqr.Q",

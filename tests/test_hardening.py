@@ -595,19 +595,34 @@ def _reduced(runner, src, out):
     return out
 
 
-@pytest.fixture
-def kinds(tmp_path, written, runner):
-    """One folder of each kind phsdesign writes: a design, a reduced controller, a
-    folder of results (verify --out into a new folder), and a user's own folder."""
-    red = _reduced(runner, written, tmp_path / "red")
-    res = tmp_path / "res"
-    r = runner.invoke(app, ["verify", str(written), "--nc", "40", "--no-plot", "--out",
-                            str(res)])
+@pytest.fixture(scope="module")
+def _kinds_once(tmp_path_factory, beam1):
+    from typer.testing import CliRunner
+
+    base = tmp_path_factory.mktemp("kinds")
+    files.write_design(beam1, base / "design", plot=False, update_latest=False)
+    runner = CliRunner()
+    _reduced(runner, base / "design", base / "reduce")
+    r = runner.invoke(app, ["verify", str(base / "design"), "--nc", "40", "--no-plot",
+                            "--out", str(base / "results")])
     assert r.exit_code == 0, r.stderr
-    user = tmp_path / "user"
-    user.mkdir()
-    (user / "thesis.tex").write_text("precious")
-    return {"design": written, "reduce": red, "results": res, "user": user}
+    (base / "user").mkdir()
+    (base / "user" / "thesis.tex").write_text("precious")
+    return base
+
+
+@pytest.fixture
+def kinds(tmp_path, _kinds_once):
+    """One folder of each kind phsdesign writes: a design, a reduced controller, a
+    folder of results (verify --out into a new folder), and a user's own folder (copies
+    of folders made once per module)."""
+    import shutil
+
+    out = {}
+    for k in ("design", "reduce", "results", "user"):
+        shutil.copytree(_kinds_once / k, tmp_path / k)
+        out[k] = tmp_path / k
+    return out
 
 
 # a command that replaces a whole folder, and the kinds of folder it must refuse

@@ -429,3 +429,160 @@ CLASS5 = [
 @pytest.mark.parametrize("case, check", CLASS5, ids=[c[0] for c in CLASS5])
 def test_nonsense_refused_and_numbers_right(env, case, check):
     check(env)
+
+
+# ---------------------------------------------------------------- leftovers of issue 21
+# Paths that a config or a sweep file names, checked before the file system sees them.
+def _design_k(tmp_path, k):
+    return ["design", write_config(tmp_path, f"plant: {{model: wave, n_c: 20}}\n"
+                                             f"design: {{K: {k}}}\n", "k.yaml"),
+            "--no-plot", "--out", tmp_path / "o"]
+
+
+def _sweep_config(tmp_path, cfg):
+    sweep = write_config(tmp_path, f"config: {cfg}\ngrid: {{design.R_c: [1, 2]}}\n",
+                         "sweep.yaml")
+    return ["sweep", sweep, "--jobs", "1", "--out", tmp_path / "o"]
+
+
+PATHS_IN_FILES = [
+    ("design.K with a long component",
+     lambda t: _design_k(t, f"{LONG}.npy"), ("design.K", f"at most {NAME_MAX} bytes")),
+    ("design.K: a long component in a folder",
+     lambda t: _design_k(t, f"/tmp/{LONG}/K.npy"), ("design.K", f"at most {NAME_MAX} bytes")),
+    ("design.K longer than PATH_MAX",
+     lambda t: _design_k(t, "a/" * 2100 + "K.npy"), ("design.K", "PATH_MAX")),
+    ("a sweep file's config with a long component",
+     lambda t: _sweep_config(t, f"{LONG}.yaml"),
+     ("sweep.yaml: config", f"at most {NAME_MAX} bytes")),
+    ("a sweep file's config, absolute, with a long component",
+     lambda t: _sweep_config(t, f"/tmp/{LONG}/beam.yaml"),
+     ("sweep.yaml: config", f"at most {NAME_MAX} bytes")),
+    ("a sweep file's config that is no path",
+     lambda t: _sweep_config(t, "5"), ("sweep.yaml: config", "a path to a config YAML")),
+    ("a sweep grid setting design.K to a long path",
+     lambda t: ["sweep", BEAM, "--grid", f"design.K={LONG}.npy", "--jobs", "1", "--out",
+                t / "o"], ("design.K", f"at most {NAME_MAX} bytes")),
+]
+
+
+@pytest.mark.parametrize("case, args, fragments", PATHS_IN_FILES,
+                         ids=[c[0] for c in PATHS_IN_FILES])
+def test_paths_in_config_files(tmp_path, case, args, fragments):
+    result = run(*args(tmp_path))
+    if case.startswith("a sweep grid"):
+        # a point that fails is recorded with its reason, the sweep goes on
+        assert result.exit_code != 4 and "internal error" not in result.output, result.output
+        rows = list(csv.DictReader((tmp_path / "o" / "sweep.csv").open()))
+        assert rows and all(r["status"] == "invalid" and all(f in r["reason"] for f in
+                                                            fragments) for r in rows), rows
+        return
+    one_line(result, 2, *fragments)
+
+
+def test_design_npz_declaring_huge_arrays_is_refused_unread(env, tmp_path, monkeypatch):
+    """A design folder whose design.npz declares 100000 x 100000 arrays (headers only,
+    as compressed zeros would look) is refused by the sizes it declares, before np.load
+    reads it."""
+    folder = tmp_path / "huge"
+    folder.mkdir()
+    (folder / "config.yaml").write_text((env["d"] / "config.yaml").read_text())
+    n = 100_000
+    _npz_declaring(folder / "design.npz", {
+        **dict.fromkeys(("J", "R", "Q", "Ac", "Qc", "Jc", "Rc"), (n, n)),
+        "B": (n, 2), "K": (2, n), "L": (n, 2), "Bc": (n, 2), "alpha": ()})
+    calls = []
+
+    def no_load(*a, **k):
+        calls.append(a)
+        raise KeyboardInterrupt("np.load reached")  # not caught as a corrupt file
+
+    monkeypatch.setattr(np, "load", no_load)
+    line = one_line(run("verify", folder, "--nc", "40", "--no-plot", "--out", tmp_path / "o"),
+                    2, "design.npz", f"declaring order {n}", "GiB")
+    assert not calls, line
+
+
+def test_robust_discrete_prints_spectral_radius(env, tmp_path):
+    """robust on a discrete controller prints the worst spectral radius with its noise
+    floor (the sampled loop built here with scipy's expm), not a max Re lambda; the
+    figure's axis names ln(rho)/dt, the quantity it plots for a sampled loop."""
+    from phsdesign.plots.robust import abscissa_label
+
+    out = tmp_path / "rob"
+    r = run("robust", env["dt"], "--config", BEAM, "--nc", "40", "--samples", "2", "--spread",
+            "0", "--jobs", "1", "--no-plot", "--out", out)
+    assert r.exit_code == 0, r.stdout + r.stderr
+    line = next(x for x in r.stdout.splitlines() if x.strip().startswith("controller"))
+    assert "max Re lambda" not in line and "noise floor" in line, line
+    rho = float(line.split("worst spectral radius")[1].split(",")[0])
+    ref = _sampled_radius(BEAM, 40, C.load(env["dt"]))
+    assert abs(rho - ref) <= 1e-8, (line, ref)
+    assert "rho" in abscissa_label([{"domain": "discrete"}])
+    assert "Re" not in abscissa_label([{"domain": "discrete"}])
+    assert "Re" in abscissa_label([{"domain": "continuous"}])
+    assert "rho" not in abscissa_label([{"domain": "continuous"}])
+    mixed = abscissa_label([{"domain": "continuous"}, {"domain": "discrete"}])
+    assert "Re" in mixed and "rho" in mixed
+
+
+def _numbers(text):
+    import re
+
+    return [float(x) for x in re.findall(r"[-+]?\d+\.\d+(?:e[-+]\d+)?", text)]
+
+
+def test_design_prints_noise_floors(tmp_path):
+    """design's spectral abscissa line gives every abscissa its noise floor, stored in
+    design.json next to the abscissae. The beam is lossless: the eigenvalues of A lie
+    on the imaginary axis, so its computed abscissa must lie within its noise floor of
+    0; A - BK and A - LC are Hurwitz well beyond theirs."""
+    out = tmp_path / "d"
+    r = run("design", BEAM, "--out", out, "--no-plot")
+    assert r.exit_code == 0, r.stdout + r.stderr
+    line = next(x for x in r.stdout.splitlines() if x.startswith("spectral abscissa"))
+    assert line.count("noise floor") == 3, line
+    s = json.loads((out / "design.json").read_text())
+    sa, nf = s["spectral_abscissa"], s["spectral_abscissa_noise_floor"]
+    assert set(sa) == {"A", "A_BK", "A_LC", "Ac"} and set(nf) == {"A", "A_BK", "A_LC"}
+    z = np.load(out / "design.npz")
+    assert abs(np.linalg.eigvals(z["A"]).real.max()) <= nf["A"]
+    for key in ("A_BK", "A_LC"):
+        assert 0 < nf[key] < -sa[key]
+    # each printed floor is the stored one
+    printed = _numbers(line)
+    for key in ("A", "A_BK", "A_LC"):
+        assert any(abs(p - nf[key]) <= 0.05 * nf[key] for p in printed), (key, line)
+
+
+def test_reduce_prints_noise_floor_and_certificate(env, tmp_path):
+    """reduce's verdict line: the loop's abscissa with its noise floor and the
+    certificate, the abscissa checked against numpy's eigenvalues of the loop of the
+    reduced controller assembled here."""
+    out = tmp_path / "red"
+    r = run("reduce", env["d"], "--order", "8", "--nc", "40", "--no-plot", "--out", out)
+    assert r.exit_code == 0, r.stdout + r.stderr
+    line = next(x for x in r.stdout.splitlines() if "plant n = 40:" in x)
+    assert "noise floor" in line and "certificate (holds" in line, line
+    a, floor = _numbers(line.split("max Re lambda =")[1])[:2]
+    P = phsdesign.build_plant(phsdesign.load_config(BEAM), 40)
+    k = C.load(out / "controller.npz")
+    Acl = np.block([[P.A, -P.B @ k.Cc], [k.By @ P.C, k.Ac]])
+    assert abs(np.linalg.eigvals(Acl).real.max() - a) <= 10 * floor + 1e-4 * abs(a)
+    js = json.loads((out / "reduce.json").read_text())
+    assert js["certificate_abscissa_bound"] is not None and not any(
+        k.startswith("_") for k in js)
+
+
+def test_verify_exact_line_has_error_estimate_and_bound(env, tmp_path):
+    """verify --exact prints the PDE loop's abscissa with its error estimate and the
+    bound the roots prove; the bound is at least the abscissa plus its estimate."""
+    r = run("verify", env["d"], "--nc", "40", "--exact", "--no-plot", "--out", tmp_path / "v")
+    assert r.exit_code in (0, 1), r.stdout + r.stderr
+    line = next(x for x in r.stdout.splitlines() if "PDE (exact)" in x)
+    assert "error estimate" in line and "Re + estimate <=" in line, line
+    js = json.loads(next((tmp_path / "v").glob("verify_nc40*.json")).read_text())
+    e = js["exact"]
+    assert e["abscissa_bound"] >= e["abscissa_in_band"] + e["abscissa_error_estimate"]
+    assert e["stable_in_band"] == (e["certified"] and e["abscissa_bound"] < 0)
+    assert ("stable in the band" in line) == e["stable_in_band"]

@@ -453,8 +453,8 @@ def test_no_positive_definite_solution_between_the_bounds(beam160):
     """
     b = beam160
     p = b.p
-    if not b.hi < 0.99 * b.a_star:
-        pytest.skip("no gap between the bounds for this configuration")
+    # the paper's beam at n_c = 160 has the gap (the bisection stops below alpha*)
+    assert b.hi < 0.99 * b.a_star, (b.hi, b.a_star)
     a = np.sqrt(b.hi * b.a_star)
     assert check_rc(p.A_K, p.C_K, a).admissible
     Qmax = anti_stable_solution(p.A_K, a * np.eye(p.n), p.C_K)

@@ -32,7 +32,7 @@ from ..synthesis.reduce import DEFAULT_METHOD, METHODS, Reduction, balred_anchor
 from ..threads import blas_threads
 from .passivity import passivity
 from .simulate import Scenario, simulate
-from .verify import VERDICT_UNSTABLE, verify_pair
+from .verify import VERDICT_UNSTABLE, verdict_text, verify_pair
 
 #: Frequencies of the H-infinity error grid.
 HINF_POINTS = 800
@@ -129,6 +129,10 @@ def evaluate(ref: Reference, c: Controller, method: str) -> dict:
             "noise_floor": loop.noise_floor,
             "certificate_holds": None if loop.certificate is None else
             loop.certificate["holds"],
+            "certificate_abscissa_bound": None if loop.certificate is None else
+            float(loop.certificate["abscissa_bound"]),
+            # the printed verdict line, as verify prints it (noise floor, certificate)
+            "_verdict_text": verdict_text(loop),
             "tip_deviation": dev, "final_tip_displacement": float(w[-1]),
             "final_tip_displacement_full": float(ref.w_tip[-1]),
             "peak_tip_displacement_full": ref.peak, "plant_n_c": ref.plant.n,

@@ -27,6 +27,7 @@ from pathlib import Path
 import yaml
 
 from ..errors import AssumptionError, ConfigError, SolverError
+from ..paths import check_path
 from ..spec import config as config_mod
 from .executor import Interrupted, run_tasks
 
@@ -96,10 +97,18 @@ def load_sweep_file(path) -> SweepSpec:
         if k not in SWEEP_FILE_KEYS:
             raise ConfigError(f"{path}: {k}", f"one of the sweep keys {list(SWEEP_FILE_KEYS)}",
                               f"unknown key {k!r}", hint=config_mod._suggest(k, SWEEP_FILE_KEYS))
-    cfgp = Path(data["config"])
+    if "config" not in data:
+        raise ConfigError(f"{path}: config", "the base config file of the sweep", "no key")
+    cfg_text = data["config"]
+    if not isinstance(cfg_text, str) or not cfg_text.strip():
+        raise ConfigError(f"{path}: config", "a path to a config YAML",
+                          f"{config_mod._type_name(cfg_text)} {cfg_text!r}")
+    # before any file-system call: a component over NAME_MAX is bad input (ENAMETOOLONG)
+    check_path(cfg_text, f"{path}: config")
+    cfgp = Path(cfg_text)
     if not cfgp.is_absolute():
-        cfgp = (path.parent / cfgp).resolve()
-    grid = data["grid"]
+        cfgp = check_path(path.parent / cfgp, f"{path}: config").resolve()
+    grid = data.get("grid")
     if not isinstance(grid, dict) or not grid:
         raise ConfigError(f"{path}: grid", "a mapping {dotted.key: [values]}", repr(grid))
     for k, v in grid.items():

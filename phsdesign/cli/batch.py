@@ -28,7 +28,7 @@ def robust(
                                        "Kelvin-Voigt retardation times too, log-uniform."),
     simulate_: bool = typer.Option(False, "--simulate", help="Also the paper-scenario "
                                    "metrics of every sample."),
-    seed: int = typer.Option(0, "--seed", help="Random seed (sample i uses [seed, i])."),
+    seed: int = typer.Option(0, "--seed", help="Random seed (sample i uses \\[seed, i])."),
     jobs: int | None = typer.Option(None, "--jobs", "-j", help="Parallel workers "
                                     "(default: number of cores)."),
     executor: str = typer.Option("process", "--executor", help="process or dask."),
@@ -75,14 +75,27 @@ def robust(
         st = res.stats(lb)
         cert = st.get("certificate_holds_fraction")
         say(f"  {lb:10s} stable in {100 * st['fraction_stable']:.1f} % of the "
-            f"samples, worst max Re lambda {st['worst_abscissa']:+.4g} (sample "
-            f"{st['worst_sample']})"
+            f"samples, {_worst_text(res, lb, st)}"
             + (f", certificate holds in {100 * cert:.1f} %" if cert is not None else ""))
     name, score = res.influential()
     if name:
         say(f"  most influential parameter: {name} (|corr| = {score:.2f})")
     say(f"wrote {outdir}/ ({', '.join(Path(p).name for p in written.values())}) in "
         f"{time.perf_counter() - t0:.1f} s")
+
+
+def _worst_text(res, label: str, st: dict) -> str:
+    """The worst sample's eigenvalue number with its noise floor: a continuous loop's
+    max Re lambda; a sampled-data loop's spectral radius (its verdict's number), with
+    the continuous-time equivalent ln(rho) / dt that the abscissa column holds."""
+    row = next(r for r in res.rows
+               if r["controller"] == label and r["sample"] == st["worst_sample"])
+    if st.get("domain") == "discrete":
+        return (f"worst spectral radius {st['worst_spectral_radius']:.8f}, noise floor "
+                f"{row['radius_noise_floor']:.1e} (ln(rho)/dt {st['worst_abscissa']:+.4g}"
+                f" 1/s; sample {st['worst_sample']})")
+    return (f"worst max Re lambda {st['worst_abscissa']:+.4g}, noise floor "
+            f"{row['noise_floor']:.1e} (sample {st['worst_sample']})")
 
 
 @command()

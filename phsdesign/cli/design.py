@@ -108,8 +108,13 @@ def design(
                "the plant does; plant.discretization: spectral matches the PDE far "
                "beyond)" if disc["method"] != "spectral" else
                "NOT inside the model's 1 % band (raise plant.n_c)"))
-    say(f"spectral abscissa: A {sa['A']:.3e}, A-BK {sa['A_BK']:.4g}, "
-        f"A-LC {sa['A_LC']:.4g}")
+    nf = s.get("spectral_abscissa_noise_floor") or {}
+
+    def floor(key):
+        return f" (noise floor {nf[key]:.1e})" if nf.get(key) is not None else ""
+
+    say(f"spectral abscissa: A {sa['A']:.3e}{floor('A')}, A-BK {sa['A_BK']:.4g}"
+        f"{floor('A_BK')}, A-LC {sa['A_LC']:.4g}{floor('A_LC')}")
     cc = r["cross_check"]
     say(f"Riccati ({r['method']}): relative residual {r['relative_residual']:.2e}, "
         f"min eig Qc {r['min_eig_Qc']:.4g}, cond {r['cond_Qc']:.3g}"

@@ -139,7 +139,9 @@ def reduce(
         f"{m['hinf_worst_frequency']:.4g} rad/s, band {ref.band[0]:.3g}.."
         f"{ref.band[1]:.3g} rad/s); gain within {100 * m['accuracy_rtol']:g} % "
         f"below {m['accurate_below']:.4g} rad/s")
-    say(f"  plant n = {plant.n}: {m['verdict']}, max Re lambda {m['abscissa']:+.4e}")
+    say(f"  plant n = {plant.n}: " + (m.get("_verdict_text") or (
+        f"max Re lambda = {m['abscissa']:+.4e}, noise floor {m['noise_floor']:.1e}: "
+        f"{m['verdict']}")))
     say(f"  paper scenario: tip deviation {100 * m['tip_deviation']:.3g} % of the "
         f"full peak, w(b, t_end) = {1e3 * m['final_tip_displacement']:.4f} mm (full "
         f"{1e3 * m['final_tip_displacement_full']:.4f} mm)")

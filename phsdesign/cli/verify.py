@@ -30,6 +30,24 @@ def _passivity_line(p, what="controller") -> str:
     return f"  {what}: {kind}, margin {p.margin:.3g} at {wf} [{p.method}]{why}"
 
 
+def _exact_abscissa_text(e: dict) -> str:
+    """The PDE loop's abscissa in the band with its error estimate and the bound the
+    roots prove (max of Re + estimate over the poles), and what that says."""
+    a = e.get("abscissa_in_band")
+    if a is None:
+        return "no pole in the band"
+    est, bound = e.get("abscissa_error_estimate"), e.get("abscissa_bound")
+    text = f"max Re in band {a:+.4e}"
+    text += (", no error estimate" if est is None else f", error estimate {est:.1e}")
+    if bound is not None:
+        text += f", every pole's Re + estimate <= {bound:+.3e}"
+    verdict = ("stable in the band" if e.get("stable_in_band") else
+               "not certified" if not e.get("certified") else
+               "NOT stable in the band" if a >= 0 else
+               "undetermined (a pole within its error estimate of the axis)")
+    return f"{text} ({verdict})"
+
+
 def _verify_lines(r):
     """Summary lines of one verification (the controller and, if asked, the baseline)."""
     s = r.loop
@@ -63,7 +81,7 @@ def _verify_lines(r):
         d = e["decay_law"]
         out.append(f"  PDE (exact): {e['count']} closed-loop poles with Im <= {e['band']:.3g} "
                    f"rad/s, {'certified' if e['certified'] else 'NOT certified'}; lowest "
-                   f"{lo}; max Re in band {e['abscissa_in_band']:+.3e}"
+                   f"{lo}; {_exact_abscissa_text(e)}"
                    + (f"; decay |Re| ~ {d['c']:.3g} w^({-d['p']:.2f})" if d else ""))
     c = s.certificate
     if c is not None:

@@ -11,6 +11,21 @@ COLORS = {"spr": "tab:green", "controller": "tab:green", "lqg": "tab:red",
           "baseline": "tab:red"}
 
 
+def abscissa_label(rows, short: bool = False) -> str:
+    """What the rows' ``abscissa`` is: a continuous loop's max Re lambda(A_cl); for a
+    sampled-data loop ln(rho)/dt, its spectral radius rho as a continuous-time rate
+    (:func:`phsdesign.analysis.robust.loop_measures`). ``short``: without saying what
+    rho is."""
+    domains = {r.get("domain", "continuous") for r in rows}
+    cont, disc = r"max Re $\lambda(A_{cl})$", r"$\ln\rho\,/\,dt$"
+    if "discrete" not in domains:
+        return cont
+    what = "" if short else r" ($\rho$: spectral radius of the sampled loop)"
+    if domains == {"discrete"}:
+        return disc + what
+    return f"{cont} or {disc}" + what
+
+
 def robust_figure(res) -> Figure:
     """Histograms of the closed-loop abscissa for each controller (symlog, 0 marked); the
     abscissa against the most influential parameter factor; with simulations, the band
@@ -34,10 +49,14 @@ def robust_figure(res) -> Figure:
     for lb in res.labels:
         a = np.array([r["abscissa"] for r in res.rows if r["controller"] == lb])
         st = res.stats(lb)
+        worst = f"{st['worst_abscissa']:+.3g} (sample {st['worst_sample']})"
+        if st.get("domain") == "discrete":
+            worst = (f"$\\rho$ {st['worst_spectral_radius']:.8f} "
+                     f"($\\ln\\rho/dt$ {st['worst_abscissa']:+.3g}, sample {st['worst_sample']})")
         ax.hist(a, bins=bins, color=COLORS.get(lb, "0.4"), alpha=0.35, histtype="stepfilled",
                 edgecolor=COLORS.get(lb, "0.4"), lw=1.2,
                 label=f"{lb}: {100 * st['fraction_stable']:.0f} % stable, worst "
-                      f"{st['worst_abscissa']:+.3g} (sample {st['worst_sample']})")
+                      f"{worst}")
     ax.set_xscale("symlog", linthresh=lt)
     ax.set_xlim(lo, hi)
     _symlog_ticks(ax, lo, hi, lt)
@@ -45,7 +64,8 @@ def robust_figure(res) -> Figure:
     noise = max(float(r["noise_floor"]) for r in res.rows)
     ax.axvspan(-noise, noise, color="0.6", alpha=0.35, lw=0,
                label=f"largest noise floor $\\pm${noise:.1e}")
-    ax.set_xlabel(r"max Re $\lambda(A_{cl})$ [1/s]  (symlog)")
+    quantity = abscissa_label(res.rows)
+    ax.set_xlabel(f"{quantity} [1/s]  (symlog)")
     ax.set_ylabel("samples")
     ax.legend(fontsize=8)
     sp = res.spec
@@ -72,7 +92,7 @@ def robust_figure(res) -> Figure:
     _symlog_ticks(ax, lo, hi, lt, axis="y")
     ax.axhline(0.0, color="k", lw=1.0)
     ax.axhspan(-noise, noise, color="0.6", alpha=0.35, lw=0)
-    ax.set_ylabel(r"max Re $\lambda(A_{cl})$  (symlog)")
+    ax.set_ylabel(f"{abscissa_label(res.rows, short=True)} [1/s]  (symlog)")
     ax.grid(True, alpha=0.3)
     ax.legend(fontsize=8)
     if sim:

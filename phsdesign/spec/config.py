@@ -24,6 +24,7 @@ import yaml
 
 from ..errors import ConfigError, shorten
 from ..limits import MAX_SIZES
+from ..paths import check_path
 from .checks import _check_keys, _number, _suggest, _type_name
 from .discretization import (  # re-exported: the family's spec (plant.discretization)
     DISCRETIZATIONS as DISCRETIZATIONS,
@@ -555,9 +556,11 @@ def _resolve_design(raw, nc, base_dir, check_files=True):
     if d["K"] is not None:
         if not isinstance(d["K"], str):
             raise ConfigError("design.K", "a path to a .npy/.npz file", repr(d["K"]))
+        check_path(d["K"], "design.K")  # ENAMETOOLONG is bad input, not a bug
         p = Path(d["K"])
         if not p.is_absolute() and base_dir is not None:
             p = Path(base_dir) / p
+            check_path(p, "design.K")  # the config's folder and K: PATH_MAX as a whole
         if check_files and not p.exists():
             raise ConfigError("design.K", "an existing .npy or .npz file", f"no file {str(p)!r}")
         d["K"] = str(p)

@@ -310,6 +310,17 @@ def _acting_band(validity: dict, ev_K, ev_L) -> dict:
             else bool(v1 is not None and v1 >= w)}
 
 
+def abscissa_noise_floors(matrices: dict) -> dict:
+    """{name: noise floor of the spectral abscissa of the dense matrix}: the noise floor
+    ``verify`` gives its verdicts (:attr:`phsdesign.analysis.spectrum.Spectrum.
+    noise_floor`: max over the eigenvalues of Re lambda_i + eps ||M_bal||_F kappa_i,
+    less max Re lambda)."""
+    from ..analysis.spectrum import dense_spectrum
+
+    return {k: float(dense_spectrum(np.asarray(M, dtype=float)).noise_floor)
+            for k, M in matrices.items()}
+
+
 def state_feedback(cfg, P: PHSystem) -> np.ndarray:
     """K from ``design.K`` (file) or LQR with ``design.lqr`` weights."""
     if cfg["design"]["K"] is not None:
@@ -449,6 +460,7 @@ def _design(cfg, n_c, plant) -> Design:
                               f"{match['Rc_min_eig']:.3e})")
     t["controller"] = time.perf_counter() - t0
     validity = _acting_band(validity, ev_K, ev_L)
+    noise = abscissa_noise_floors({"A": A, "A_BK": A_K, "A_LC": A_L})
 
     diagnostics = {
         **rc_info,
@@ -463,6 +475,8 @@ def _design(cfg, n_c, plant) -> Design:
                     "cross_check": cross_info},
         "spectral_abscissa": {"A": abs_A, "A_BK": abs_AK, "A_LC": abs_AL,
                               "Ac": spectral_abscissa(ctrl.Ac)},
+        # how far each abscissa may lie above its computed value (verify's noise floor)
+        "spectral_abscissa_noise_floor": noise,
         "H_M_imaginary_axis_distance": {"absolute": chk.distance,
                                         "relative": chk.relative_distance,
                                         "noise_ratio": chk.noise_ratio,
