@@ -452,8 +452,10 @@ def check_declared(shapes: dict, where: str, order_key: str):
 
 def _npz_shapes(path) -> dict:
     """{key: shape} of the arrays of an .npz file, from the .npy headers in its zip
-    archive (no array data is read or decompressed beyond the headers). Members whose
-    header cannot be read are left out (``np.load`` then reports the file)."""
+    archive (no array data is read or decompressed beyond the headers), in entries of 8
+    bytes: an array of a wider dtype (a '<U200000000' string) counts its bytes / 8 in
+    its last axis. A member that is not an .npy array (``np.load`` hands it out as its
+    raw bytes), or whose header cannot be read, counts its uncompressed size."""
     import zipfile
 
     from numpy.lib import format as npformat
@@ -461,17 +463,22 @@ def _npz_shapes(path) -> dict:
     out = {}
     with zipfile.ZipFile(path) as zf:
         for info in zf.infolist():
-            if not info.filename.endswith(".npy"):
-                continue
+            name = info.filename[:-4] if info.filename.endswith(".npy") else info.filename
+            raw = (max(1, -(-int(info.file_size) // 8)),)  # what reading it whole costs
             try:
                 with zf.open(info) as f:
                     version = npformat.read_magic(f)
                     read = (npformat.read_array_header_1_0 if version == (1, 0) else
                             npformat.read_array_header_2_0)
-                    shape, _, _ = read(f)
-            except Exception:  # a corrupt member: np.load names the file
+                    shape, _, dtype = read(f)
+            except Exception:  # not an array: its bytes
+                out[name] = raw
                 continue
-            out[info.filename[:-4]] = tuple(int(d) for d in shape)
+            shape = tuple(int(d) for d in shape)
+            wide = max(1.0, float(np.dtype(dtype).itemsize) / 8.0)
+            if wide > 1.0:
+                shape = (*shape[:-1], int(np.ceil((shape[-1] if shape else 1) * wide)))
+            out[name] = shape
     return out
 
 

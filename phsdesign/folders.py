@@ -240,12 +240,38 @@ KINDS = ("design", "reduce", "paper", "results")
 MARKER_TEXT = "a folder written by phsdesign as one unit\nkind: {kind}\n"
 
 
-def _ours(entry: Path) -> bool:
-    """A hidden entry phsdesign makes beside a folder it writes: a lock, a staging or
-    an old folder of a swap, a probe."""
+#: The hidden folders a write makes beside its target ``.<name>.<tag>-XXXX``: a
+#: FolderTransaction's staging folder, a ResultSet's, the fresh folder it publishes,
+#: the old folder of the two-rename fallback.
+_TEMP_TAGS = ("staging-", "set-", "fresh-", "old-")
+
+
+def _is_temp_dir(entry: Path) -> bool:
     n = entry.name
-    return n == MARKER or n.startswith(".probe.") or (n.startswith(".") and (
-        n.endswith((".lock", ".swap")) or ".staging-" in n or ".old-" in n))
+    return (n.startswith(".") and any(f".{t}" in n for t in _TEMP_TAGS)
+            and entry.is_dir() and not entry.is_symlink())
+
+
+def _is_lock_file(entry: Path) -> bool:
+    """A lock file of :func:`folder_lock` (``.<name>.lock`` or ``.swap``): empty or a
+    pid. A user's ``.notes.lock`` is not one."""
+    n = entry.name
+    if not (n.startswith(".") and n.endswith((".lock", ".swap")) and entry.is_file()
+            and not entry.is_symlink()):
+        return False
+    try:
+        if entry.stat().st_size > 32:
+            return False
+        return entry.read_bytes().strip().isdigit() or entry.stat().st_size == 0
+    except OSError:
+        return False
+
+
+def _ours(entry: Path) -> bool:
+    """A hidden entry phsdesign makes in or beside a folder it writes: the marker, a
+    lock file, a staging, fresh or old folder of a swap, a probe."""
+    return (entry.name == MARKER or entry.name.startswith(".probe.")
+            or _is_temp_dir(entry) or _is_lock_file(entry))
 
 
 def _foreign(folder: Path) -> str | None:
@@ -339,6 +365,16 @@ def _check_folder(out, key: str, kind: str | None) -> Path:
         raise ConfigError(key, f"a new or empty folder or {_WHAT[kind]} (this command "
                           "replaces the whole folder, and only one it wrote itself)",
                           f"{str(shown)!r}, {_WHAT[found]}")
+    # a folder of result folders (results/, results/sweeps/) is no result folder: a
+    # set published into it would relink and swap every folder in it
+    allowed = ("design", "results") if kind == "paper" else ("results",)
+    for e in sorted(real.iterdir()):
+        if e.is_dir() and not _is_temp_dir(e) and (e / MARKER).is_file():
+            sub = folder_kind(e)
+            if sub not in allowed:
+                raise ConfigError(key, "a result folder, not a folder that holds other "
+                                  "result folders", f"{str(shown)!r} holding "
+                                  f"{_WHAT.get(sub, 'a folder')} {e.name!r}")
     return real
 
 
@@ -407,12 +443,16 @@ class FolderTransaction:
         self._lock.__enter__()
         try:
             stem = glob.escape(f".{out.name}.")
-            for pattern in (stem + "staging-*", stem + "old-*"):
-                for old in out.parent.glob(pattern):
-                    _rmtree(old)  # left by a killed writer: we hold the lock, none is live
+            for old in out.parent.glob(stem + "staging-*"):
+                _rmtree(old)  # a killed design's: we hold the lock, none is live
+            with folder_lock(out, exclusive=True):  # the two-rename fallback's old-*
+                for old in out.parent.glob(stem + "old-*"):
+                    if not out.exists() and (old / "x").is_dir():
+                        os.rename(old / "x", out)  # killed between its two renames
+                    _rmtree(old)
             self.stage = Path(tempfile.mkdtemp(dir=out.parent, prefix=f".{out.name}.staging-"))
             os.chmod(self.stage, 0o777 & ~_UMASK)
-            atomic_write_text(self.stage / MARKER, MARKER_TEXT.format(kind=self.kind))
+            _write_unrecorded(self.stage / MARKER, MARKER_TEXT.format(kind=self.kind))
         except BaseException:
             if self.stage is not None:  # a Ctrl-C while the staging folder was made
                 _rmtree(self.stage)
@@ -424,10 +464,13 @@ class FolderTransaction:
         try:
             if et is None:
                 self._publish()
-            elif self.stage is not None:
+        except BaseException:
+            et = True  # a refused or interrupted publication: discarded below
+            raise
+        finally:
+            if et is not None and self.stage is not None:
                 _rmtree(self.stage)
                 _drop_records(self.stage)
-        finally:
             self._lock.__exit__(None, None, None)
         if et is None:
             for fn in self.after:
@@ -436,10 +479,17 @@ class FolderTransaction:
 
     def _publish(self):
         with folder_lock(self.real, exclusive=True):
+            # again, under the lock: a file the user put into the folder while the
+            # design ran, or another kind of folder made at the path meanwhile, stays
+            found = folder_kind(self.real)
+            if found not in (None, self.kind):
+                what = (f"{_foreign(self.real)!r} put into it meanwhile"
+                        if found == "foreign" else f"{_WHAT[found]} made there meanwhile")
+                raise ConfigError(self.key, f"{_WHAT[self.kind]} to replace",
+                                  f"{str(self.out)!r} with {what} (nothing replaced)")
             try:
                 self._swap()
             except OSError as exc:
-                _rmtree(self.stage)
                 raise ConfigError(self.key, "a folder phsdesign can replace in one rename "
                                   "(not a mount point)", f"{str(self.out)!r} "
                                   f"({exc.strerror or exc})") from None
@@ -482,13 +532,13 @@ def _drop_records(stage: Path):
 
 def _link_tree(src: Path, dst: Path):
     """Hard links in ``dst`` (an existing folder) to every file below ``src``, the
-    same subfolders made (copies where the file system has no hard links). phsdesign's
-    own hidden entries (locks, staging folders of a subfolder) are left out."""
+    same subfolders made (copies where the file system has no hard links). Probes and
+    the temporary folders of writes in progress are left out."""
     import shutil
 
     for e in src.iterdir():
-        if _ours(e) and e.name != MARKER:
-            continue
+        if e.name.startswith(".probe.") or _is_temp_dir(e):
+            continue  # lock files are linked: the same inode, the same flock
         t = dst / e.name
         if e.is_symlink():
             os.symlink(os.readlink(e), t)
@@ -528,62 +578,81 @@ class ResultSet:
     controller_dt.npz, ...), published as one unit, as a design folder is.
 
     Entering checks ``out`` (:func:`check_output_dir`), then makes a staging folder
-    beside it holding hard links to the folder's files, so that the writer reads the
-    folder (its config.yaml) where it writes. Leaving links the folder's files as they
-    are then (another command may have added its own set meanwhile) beside the files
-    the writer wrote, and swaps the staging folder in with one atomic exchange, under
-    the folder's exclusive swap lock: readers see the folder before or after the whole
-    set, never a part, also after SIGINT or SIGKILL; two runs into one folder leave the
-    complete set of one of them. Into a design folder this process loaded, the set is
-    published only while the folder is still that design (a re-design meanwhile: the
-    set is discarded, ConfigError). A new folder gets the marker of ``kind``.
+    ``.<name>.set-*`` beside it (held with a flock on the folder itself, so that no
+    other writer takes it for a killed one's) holding hard links to the folder's files,
+    so that the writer reads the folder (its config.yaml) where it writes. Leaving,
+    under the folder's exclusive swap lock: a fresh folder ``.<name>.fresh-*`` linked
+    from the folder as it is then (another command may have added its own set
+    meanwhile), the files the writer wrote (and without those it removed) moved in,
+    and one atomic exchange. Readers see the folder before or after the whole set,
+    never a part, also after SIGINT or SIGKILL; two runs into one folder leave the
+    complete set of one of them. Into a folder this process loaded (a design, a
+    controller), the set is published only while the folder is still that one (a
+    re-design meanwhile: the set is discarded, ConfigError). A new folder gets the
+    marker of ``kind``; an existing one without a marker (an earlier version's) the
+    kind read off its files.
     """
 
     def __init__(self, out, key: str = "--out", kind: str = "results"):
         self.out, self.key, self.kind = Path(out), key, kind
         self.real = Path(os.path.realpath(self.out))
         self.stage: Path | None = None
+        self._fd = None
 
     def __enter__(self):
         out = self.real
         _check_folder(self.out, self.key, None)
         self.expect = _LOADED.get(str(out), (None, None))[1]
         out.parent.mkdir(parents=True, exist_ok=True)
-        self.stage = Path(tempfile.mkdtemp(dir=out.parent, prefix=f".{out.name}.staging-"))
         try:
+            self.stage = Path(tempfile.mkdtemp(dir=out.parent, prefix=f".{out.name}.set-"))
+            self._fd = _hold(self.stage)
+            self._ino = os.stat(self.stage).st_ino
             os.chmod(self.stage, 0o777 & ~_UMASK)
-            self._fill(self.stage)
+            if out.is_dir():
+                with folder_lock(out, exclusive=False):  # no set is swapped in meanwhile
+                    _link_tree(out, self.stage)
+            self._marker(self.stage)
             self._snapshot = _inodes(self.stage)
-        except BaseException:
-            _rmtree(self.stage)
+        except BaseException as exc:
+            self._discard()
+            if isinstance(exc, OSError):
+                raise ConfigError(self.key, "a folder phsdesign can read and link",
+                                  f"{str(self.out)!r} ({exc.strerror or exc})") from None
             raise
         return self
 
-    def _fill(self, stage: Path):
-        """The folder's current files into ``stage`` (under the folder's shared swap
-        lock: no other set is swapped in meanwhile), or a marker for a new folder."""
-        out = self.real
-        if out.is_dir():
-            with folder_lock(out, exclusive=False):
-                _link_tree(out, stage)
-        if not (stage / MARKER).exists():
-            atomic_write_text(stage / MARKER, MARKER_TEXT.format(kind=self.kind))
+    def _marker(self, folder: Path):
+        if not (folder / MARKER).exists():
+            kind = folder_kind(self.real) if self.real.is_dir() else None
+            kind = kind if kind in KINDS else self.kind
+            _write_unrecorded(folder / MARKER, MARKER_TEXT.format(kind=kind))
+
+    def _discard(self):
+        if self.stage is not None:
+            _rmtree(self.stage)
+            _drop_records(self.stage)
+        if self._fd is not None:
+            os.close(self._fd)
+            self._fd = None
 
     def __exit__(self, et, ev, tb):
-        if et is not None:
-            _rmtree(self.stage)
-            _drop_records(self.stage)
-            return False
         try:
-            self._publish()
-        except BaseException:
-            _rmtree(self.stage)
-            _drop_records(self.stage)
-            raise
+            if et is None:
+                self._publish()
+        finally:
+            self._discard()
         return False
 
     def _publish(self):
         out, stage = self.real, self.stage
+        try:
+            intact = os.stat(stage).st_ino == self._ino
+        except OSError:
+            intact = False
+        if not intact:  # never infer removals from a staging folder that is gone
+            raise ConfigError(self.key, "a result folder whose staging folder stays in "
+                              "place", f"{str(stage)!r} removed meanwhile (nothing written)")
         now = _inodes(stage)
         written = [rel for rel, ino in now.items() if self._snapshot.get(rel) != ino]
         removed = [rel for rel in self._snapshot if rel not in now]
@@ -597,13 +666,13 @@ class ResultSet:
                     raise ConfigError(str(self.out), "the design folder this command "
                                       "loaded", "a folder replaced by a re-design "
                                       "meanwhile (its results not written)")
-            fresh = Path(tempfile.mkdtemp(dir=out.parent, prefix=f".{out.name}.staging-"))
+            _clean_stale(out)
+            fresh = Path(tempfile.mkdtemp(dir=out.parent, prefix=f".{out.name}.fresh-"))
             try:
                 os.chmod(fresh, 0o777 & ~_UMASK)
                 if out.is_dir():  # as it is now: with sets other commands added meanwhile
                     _link_tree(out, fresh)
-                if not (fresh / MARKER).exists():
-                    atomic_write_text(fresh / MARKER, MARKER_TEXT.format(kind=self.kind))
+                self._marker(fresh)
                 for rel in removed:  # the writer removed a file of its own set
                     with contextlib.suppress(FileNotFoundError):
                         os.unlink(fresh / rel)
@@ -620,14 +689,60 @@ class ResultSet:
             except BaseException:
                 _rmtree(fresh)
                 raise
-        _rmtree(stage)
-        if self.expect is not None:
-            _remember(out)
+            if self.expect is not None:  # under the lock: no re-design in between
+                _remember(out)
         _map_records(stage, self.out)
 
     def final(self, files: dict) -> dict:
         """{kind: path in the staging folder} -> {kind: path once published}."""
         return {k: self.out / Path(p).relative_to(self.stage) for k, p in files.items()}
+
+
+def _hold(folder: Path) -> int:
+    """An open handle on ``folder`` with a shared flock: a live writer's staging folder
+    (:func:`_clean_stale` removes only those nobody holds)."""
+    import fcntl
+
+    fd = os.open(folder, os.O_RDONLY | getattr(os, "O_DIRECTORY", 0))
+    fcntl.flock(fd, fcntl.LOCK_SH)
+    return fd
+
+
+def _clean_stale(out: Path):
+    """Remove the ``.<name>.set-*`` folders beside ``out`` that no live writer holds
+    (left by a killed one), and ``.<name>.fresh-*`` (made and consumed under the
+    folder's exclusive swap lock, which the caller holds)."""
+    import fcntl
+
+    stem = glob.escape(f".{out.name}.")
+    for old in out.parent.glob(stem + "fresh-*"):
+        _rmtree(old)
+    for old in out.parent.glob(stem + "set-*"):
+        try:
+            fd = os.open(old, os.O_RDONLY | getattr(os, "O_DIRECTORY", 0))
+        except OSError:
+            continue
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            os.close(fd)
+            continue  # a live writer's
+        _rmtree(old)
+        os.close(fd)
+
+
+def _write_unrecorded(path: Path, text: str):
+    """A marker: written atomically, not listed among a command's files (--json)."""
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        os.chmod(tmp, 0o666 & ~_UMASK)
+        with os.fdopen(fd, "w") as f:
+            f.write(text)
+        os.replace(tmp, path)
+    except BaseException:
+        with contextlib.suppress(FileNotFoundError):
+            os.unlink(tmp)
+        raise
 
 
 @contextlib.contextmanager

@@ -12,12 +12,13 @@ from __future__ import annotations
 import json
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
 from conftest import ROOT, write_config
 
-from phsdesign import files
+from phsdesign import files, folders
 from phsdesign.cli import app
 from phsdesign.errors import ConfigError
 from phsdesign.spec.config import load_config, safe_load
@@ -814,3 +815,107 @@ def test_duplicate_variable_names_are_named(tmp_path):
         """)
     with pytest.raises(ConfigError, match=r"plant\.variables.*duplicate|duplicate.*'q'"):
         load_config(cfg)
+
+
+# ------------------------------------------- issue 21: found by the review of the change
+def test_a_design_starting_beside_a_live_result_set_keeps_both(tmp_path, written):
+    """A design that started (and failed) while a result set was being written removed
+    the set's staging folder as a killed writer's, and the set's publication then
+    emptied the folder."""
+    before = _tree(written)
+    with files.ResultSet(written) as rs:
+        files.atomic_write_text(rs.stage / "verify_new.json", "{}")
+        with pytest.raises(RuntimeError), files.FolderTransaction(written):
+            raise RuntimeError("the design failed")
+        assert rs.stage.is_dir()
+    after = _tree(written)
+    assert {k: v for k, v in after.items() if k in before} == before
+    assert after["verify_new.json"] == b"{}"
+
+
+def test_a_file_put_into_the_folder_during_a_design_stays(tmp_path, written):
+    """The kind and contents of the folder were checked only before the work: a file
+    the user copied in meanwhile went with the old folder."""
+    with pytest.raises(ConfigError, match=r"thesis\.tex"), files.record_writes() as rec, \
+            files.FolderTransaction(written) as tx:
+        files.atomic_write_text(tx.stage / "design.json", "{}")
+        (written / "thesis.tex").write_text("precious")
+    assert (written / "thesis.tex").read_text() == "precious"
+    assert (written / "design.npz").exists()
+    assert not list(tmp_path.glob(".*staging-*")) and not rec  # nothing left, none listed
+
+
+def test_json_lists_only_published_files(tmp_path):
+    with files.record_writes() as rec:
+        with files.ResultSet(tmp_path / "new") as rs:
+            files.atomic_write_text(rs.stage / "a.json", "{}")
+    assert rec and all(Path(p).exists() for p in rec), rec
+    assert not list(tmp_path.glob(".*-*"))
+
+
+def test_an_old_design_folder_keeps_its_kind(tmp_path, written, beam1):
+    """A result set into a design folder of an earlier version (no marker) marked it
+    as a folder of results, and a re-design then refused it."""
+    (written / folders.MARKER).unlink()
+    files.load_design_files(written)  # what verify does
+    _set(written, "verify_nc200", "{}")
+    assert files.folder_kind(written) == "design"
+    files.write_design(beam1, written, plot=False, update_latest=False)
+
+
+def test_hidden_user_files_and_folders_of_folders(runner, tmp_path, written):
+    """Hidden files that only look like phsdesign's locks are the user's (they were
+    dropped by every publication): the folder is then not phsdesign's own, and both a
+    result set and a re-design refuse it. A folder of result folders (results/,
+    results/sweeps/) takes no result set: its publication would relink and swap every
+    folder in it."""
+    (written / ".notes.lock").write_text("my notes")
+    with pytest.raises(ConfigError, match=r"notes\.lock"):
+        _set(written, "verify_nc200", "{}")
+    one_line(design_cli(runner, BEAM, written), 2, ".notes.lock")
+    assert (written / ".notes.lock").read_text() == "my notes"
+    (written / ".notes.lock").unlink()
+    many = tmp_path / "many"
+    many.mkdir()
+    import shutil
+
+    shutil.copytree(written, many / "d1")
+    before = _tree(many)
+    one_line(runner.invoke(app, ["verify", str(many / "d1"), "--nc", "40", "--no-plot",
+                                 "--out", str(many)]), 2, "--out", "d1")
+    assert _tree(many) == before
+
+
+def test_an_npz_declaring_wide_strings_is_refused(tmp_path):
+    """The declared-size check counted entries, not bytes: a '<U200000000' array of 40
+    entries (32 GB) passed; and members that are not .npy arrays were not counted."""
+    import io
+    import zipfile
+
+    from numpy.lib import format as npf
+
+    from phsdesign import controller
+
+    p = tmp_path / "controller.npz"
+    with zipfile.ZipFile(p, "w") as zf:
+        h = io.BytesIO()
+        npf.write_array_header_1_0(h, {"descr": "<U200000000", "fortran_order": False,
+                                       "shape": (40,)})
+        zf.writestr("name.npy", h.getvalue())
+    with pytest.raises(ConfigError, match="GiB"):
+        controller.check_npz_declared(p)
+    with zipfile.ZipFile(p, "w") as zf:
+        zf.writestr("Ac", b"")  # a raw member, declared 40 GB by its zip entry
+    sizes = controller._npz_shapes(p)
+    assert sizes == {"Ac": (1,)}
+
+
+def test_sweep_into_a_design_folder_keeps_its_config(runner, tmp_path):
+    d = tmp_path / "d"
+    assert design_cli(runner, BEAM, d, "--set", "design.R_c=2").exit_code == 0
+    before = (d / "config.yaml").read_bytes()
+    r = runner.invoke(app, ["sweep", str(BEAM), "--grid", "design.R_c=1", "--jobs", "1",
+                            "--out", str(d)])
+    assert r.exit_code == 0, r.stderr
+    assert (d / "config.yaml").read_bytes() == before and (d / "sweep_config.yaml").exists()
+    files.load_source(d)  # the design still loads

@@ -20,6 +20,7 @@ import csv
 import hashlib
 import io as _io
 import json
+import os
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -67,7 +68,8 @@ def _task(cfg, spec, i, controllers, design_cfg, points_dir, key, force):
     design_model = config_mod.build_plant(design_cfg) if design_cfg is not None else None
     rows = R.evaluate(cfg, sample, controllers, spec, design_model)
     res = {"sample": {k: v for k, v in sample.items() if k != "overrides"}, "rows": rows}
-    with io.folder_lock(target.parent.parent, exclusive=False):  # not during a swap
+    # not during a swap of the result folder (its real path: the lock is beside it)
+    with io.folder_lock(Path(os.path.realpath(target.parent.parent)), exclusive=False):
         io.save_json(target, res)
     return res
 

@@ -20,6 +20,7 @@ from __future__ import annotations
 import csv
 import io as _io
 import itertools
+import os
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -176,7 +177,8 @@ def run_point(config_path: str, overrides: dict, verify_nc, points_dir: str,
         row.update(status="error", reason=f"{type(exc).__name__}: {exc}")
     row["wall_time_s"] = time.perf_counter() - t0
     row["skipped"] = False
-    with io.folder_lock(target.parent.parent, exclusive=False):  # not during a swap
+    # not during a swap of the result folder (its real path: the lock is beside it)
+    with io.folder_lock(Path(os.path.realpath(target.parent.parent)), exclusive=False):
         io.save_json(target, row)
     return row
 
@@ -323,7 +325,9 @@ def write_outputs(res: SweepResult, out: Path, heatmaps: bool = True):
         st = rs.stage
         io.atomic_write_text(st / "sweep.csv", buf.getvalue())
         io.save_json(st / "sweep.json", summary)
-        io.save_config(st / "config.yaml", config_mod.load_config(res.spec.config))
+        # beside a design's config.yaml (sweep --out <a design>), the sweep's goes to
+        # sweep_config.yaml when it differs: the design stays loadable
+        io.save_config_beside(st, config_mod.load_config(res.spec.config), "sweep")
         for metric in ("margin", "observer_decay_rate"):
             (st / f"sweep_{metric}.png").unlink(missing_ok=True)
         if heatmaps and len([k for k in keys if len(res.spec.grid[k]) > 1]) >= 1:

@@ -56,10 +56,19 @@ def exact_cmd(
         from .. import files
 
         src = files.load_source(target)
-    if out is not None:
-        from .. import files as _files
+    from .. import files as _files
 
+    if out is not None:
         _files.check_output_dir(out)
+    else:  # the default folder, known before the work too
+        if src is not None:
+            default = (src.folder if src.folder is not None else
+                       Path("results") / src.controller.name)
+        else:
+            from ..spec.config import load_config
+
+            default = Path("results") / load_config(target, set_ or ()).get("name", "plant")
+        _files.check_output_dir(default, "the default output folder")
     res = X.exact(target if is_cfg else src, config=config, overrides=set_ or (),
                   omega=None if omega is None else X.parse_omega(omega), band=band,
                   tol=tol, line=line, force=force)

@@ -78,6 +78,9 @@ def reduce(
          files.check_replaceable_dir(out, "reduce"))
     src = files.load_source(controller)
     ctrl = src.controller
+    if sweep_ is not None:  # a sweep adds its result set to its folder: checked now
+        files.check_output_dir(Path(out) if out else Path("results") / f"{ctrl.name}-reduce",
+                               "--out" if out else "the default output folder")
     if sweep_ is None and (out is not None or order is not None):
         _check_target(Path(out) if out is not None else
                       Path("results") / f"{ctrl.name}-{method}-r{order}", src,
