@@ -451,7 +451,7 @@ class FolderTransaction:
                         os.rename(old / "x", out)  # killed between its two renames
                     _rmtree(old)
             self.stage = Path(tempfile.mkdtemp(dir=out.parent, prefix=f".{out.name}.staging-"))
-            os.chmod(self.stage, 0o777 & ~_UMASK)
+            os.chmod(self.stage, _mode_of(out))
             _write_unrecorded(self.stage / MARKER, MARKER_TEXT.format(kind=self.kind))
         except BaseException:
             if self.stage is not None:  # a Ctrl-C while the staging folder was made
@@ -608,7 +608,7 @@ class ResultSet:
             self.stage = Path(tempfile.mkdtemp(dir=out.parent, prefix=f".{out.name}.set-"))
             self._fd = _hold(self.stage)
             self._ino = os.stat(self.stage).st_ino
-            os.chmod(self.stage, 0o777 & ~_UMASK)
+            os.chmod(self.stage, _mode_of(out))
             if out.is_dir():
                 with folder_lock(out, exclusive=False):  # no set is swapped in meanwhile
                     _link_tree(out, self.stage)
@@ -669,7 +669,7 @@ class ResultSet:
             _clean_stale(out)
             fresh = Path(tempfile.mkdtemp(dir=out.parent, prefix=f".{out.name}.fresh-"))
             try:
-                os.chmod(fresh, 0o777 & ~_UMASK)
+                os.chmod(fresh, _mode_of(out))
                 if out.is_dir():  # as it is now: with sets other commands added meanwhile
                     _link_tree(out, fresh)
                 self._marker(fresh)
@@ -696,6 +696,17 @@ class ResultSet:
     def final(self, files: dict) -> dict:
         """{kind: path in the staging folder} -> {kind: path once published}."""
         return {k: self.out / Path(p).relative_to(self.stage) for k, p in files.items()}
+
+
+def _mode_of(out: Path) -> int:
+    """The permission bits the folder that replaces ``out`` gets: ``out``'s own (its
+    mode, a setgid bit), or those of a new folder."""
+    import stat
+
+    try:
+        return stat.S_IMODE(os.stat(out).st_mode) | stat.S_IRWXU  # writable by its writer
+    except OSError:
+        return 0o777 & ~_UMASK
 
 
 def _hold(folder: Path) -> int:

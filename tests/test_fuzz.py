@@ -438,11 +438,14 @@ def _nested(kind: str, depth: int, leaf="1") -> str:
     return "- " * depth + leaf  # compact block list
 
 
-DEPTHS = st.integers(1, 120) | st.sampled_from([200, 330, 500, 990, 1000, 1500, 3000, 10000])
+# PyYAML's scanner is quadratic in flow depth (a depth of 3000 takes ~1.2 s to refuse):
+# the deepest documents only under make fuzz
+DEPTHS = st.integers(1, 120) | st.sampled_from([200, 330, 500, 990, 1000]
+                                               + ([1500, 3000, 10000] if FUZZ else []))
 NEST_KINDS = st.sampled_from(["flow-list", "flow-map", "block-list", "block-map", "compact"])
 
 
-@fuzz(20)  # each deep document takes ~0.2 s to refuse; make fuzz runs 50x as many
+@fuzz(40)
 @given(kind=NEST_KINDS, depth=DEPTHS,
        key=st.sampled_from(["", "name", "plant", "plant.domain", "plant.parameters.T",
                             "plant.damping", "plant.damping.viscous", "design.lqr.Q",

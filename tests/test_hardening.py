@@ -919,3 +919,13 @@ def test_sweep_into_a_design_folder_keeps_its_config(runner, tmp_path):
     assert r.exit_code == 0, r.stderr
     assert (d / "config.yaml").read_bytes() == before and (d / "sweep_config.yaml").exists()
     files.load_source(d)  # the design still loads
+
+
+def test_a_published_folder_keeps_its_permissions(tmp_path, written, beam1):
+    import stat
+
+    written.chmod(0o2750)
+    _set(written, "verify_nc200", "{}")
+    assert stat.S_IMODE(written.stat().st_mode) == 0o2750
+    files.write_design(beam1, written, plot=False, update_latest=False)
+    assert stat.S_IMODE(written.stat().st_mode) == 0o2750
