@@ -302,3 +302,50 @@ def test_riccati_acceptance_cannot_be_loosened(override, key, tmp_path):
     res = run(BEAM, "--out", tmp_path / "o", "--no-plot", "--set", override)
     assert res.exit_code == 2
     assert key in res.stderr and "Traceback" not in res.stderr
+
+
+# ------------------------------------------------- issue 20, item 5: what a failure says
+def test_pbh_test_on_constructed_systems():
+    """The PBH test against systems whose controllability is known by construction: a
+    decoupled mode the input does not reach, and a controllable double integrator."""
+    from phsdesign.synthesis.feedback import pbh_test
+
+    A = np.diag([-1.0, 1.0])
+    B = np.array([[1.0], [0.0]])
+    assert pbh_test(A, B, 1.0)[1] and not pbh_test(A, B, -1.0)[1]
+    A2 = np.array([[0.0, 1.0], [0.0, 0.0]])
+    B2 = np.array([[0.0], [1.0]])
+    sigma, unc = pbh_test(A2, B2, 0.0)
+    assert not unc and sigma > 0.1
+
+
+def test_an_a_bk_failure_names_the_mode_and_its_controllability(tmp_path):
+    from phsdesign.errors import AssumptionError
+    from phsdesign.synthesis.feedback import check_hurwitz
+
+    A = np.diag([-1.0, 1.0])
+    B = np.array([[1.0], [0.0]])
+    K = np.array([[5.0, 0.0]])  # moves the reachable mode to -6; the other stays at +1
+    with pytest.raises(AssumptionError, match=r"lambda = 1\+0j.*uncontrollable"):
+        check_hurwitz(A - B @ K, "A - B K", "A_BK", pbh=(A, B))
+    # the paper's beam with K = 0: A - B K = A, lossless, on the axis; every mode of the
+    # beam is controllable from its tip force and torque
+    cfg = Path(tmp_path) / "beam.yaml"
+    np.save(tmp_path / "K0.npy", np.zeros((2, 80)))
+    cfg.write_text((ROOT / "configs" / "beam.yaml").read_text())
+    r = runner.invoke(app, ["design", str(cfg), "--set", f"design.K={tmp_path / 'K0.npy'}",
+                            "--out", str(tmp_path / "o"), "--no-plot"])
+    assert r.exit_code == 3, r.stderr
+    assert "A_BK" in r.stderr and "rad/s" in r.stderr and ", controllable (PBH" in r.stderr
+
+
+def test_rc_auto_says_the_bound_and_the_choice(tmp_path):
+    r = runner.invoke(app, ["design", str(ROOT / "configs" / "wave.yaml"), "--set",
+                            "design.R_c=auto", "--out", str(tmp_path / "w"), "--no-plot"])
+    assert r.exit_code == 0, r.stderr
+    s = json.loads((tmp_path / "w" / "design.json").read_text())
+    line = next(ln for ln in r.stdout.splitlines() if "R_c auto:" in ln)
+    assert f"{s['admissible_alpha_certified']:.4g}" in line
+    assert f"{s['admissible_alpha_below']:.4g}" in line and f"{s['alpha']:.4g}" in line
+    assert s["admissible_alpha_certified"] <= s["admissible_alpha_below"]
+    assert s["alpha"] == pytest.approx(s["R_c_auto_safety"] * s["admissible_alpha_certified"])

@@ -312,7 +312,7 @@ def test_decay_law_and_refined_abscissae(beam1):
     branch of its grid's dispersion relation, 2 c / h."""
     res = X.exact(beam1, band=1.5e6, refined=(100, 200))
     d = res.decay
-    assert d is not None and 1.5 < d["p"] < 4.0
+    assert d is not None and 1.5 < d["p"] < 4.0 and d["meaningful"], d.get("reason")
     assert d["envelope"]["spread_decades"] < 0.3
     for r in res.refined:
         assert abs(r["abscissa_over_nearest_branch_end"] - 1) < 0.05
@@ -440,3 +440,21 @@ def test_varying_damped_spectrum_against_a_fine_spectral_model():
     # bound their distance to the converged spectral ones, and are small
     assert np.all(np.abs(r - ev) <= est + 1e-12 * np.abs(ev))
     assert np.all(est <= 1e-7 * np.abs(ev))
+
+
+def test_a_decay_law_only_where_the_fit_means_something():
+    """Issue 20, item 5: a power law fitted to 12 poles, or one whose |Re| grows with w,
+    or to a damped plant's poles (their own damping floor) is no decay law. Synthetic
+    pole sets of known shape decide each case."""
+    from phsdesign.analysis.pde_spectrum import DECAY_MIN_POLES, decay_law
+
+    w = np.geomspace(1e3, 1e5, 60)
+    law = decay_law(-2.0 * w ** -1.5 + 1j * w, 1e3)  # |Re| = 2 w^-1.5 exactly
+    assert law["meaningful"] and law["p"] == pytest.approx(1.5, rel=1e-9)
+    few = decay_law(-2.0 * w[:12] ** -1.5 + 1j * w[:12], 1e3)
+    assert not few["meaningful"] and "12 poles" in few["reason"]
+    grows = decay_law(-1e-6 * w + 1j * w, 1e3)
+    assert not grows["meaningful"] and "does not decay" in grows["reason"]
+    damped = decay_law(-2.0 * w ** -1.5 + 1j * w, 1e3, lossless=False)
+    assert not damped["meaningful"] and "damping floor" in damped["reason"]
+    assert DECAY_MIN_POLES > 12

@@ -487,7 +487,7 @@ def exact(target, config=None, overrides=(), omega=None, band: float | None = No
                 below = cl.roots[cl.roots.imag <= r["w_end"]]
                 r["pde_abscissa_below_w_end"] = (float(below.real.max())
                                                  if r["w_end"] <= band and below.size else None)
-                if decay is not None:
+                if decay is not None and decay["meaningful"]:
                     r["decay_law_at_w_end"] = -decay["c"] * r["w_end"] ** (-decay["p"])
             conv_cl = _closed_convergence(cl.roots, ref)
             dl = design_loop_distance(cl.roots, model, ctrl)

@@ -377,9 +377,22 @@ def closed_loop_poles(P: ExactPlant, ctrl: Controller, w_max: float, seeds=(),
     return ZeroSet(roots, counts, found, w_max, method, est, time.perf_counter() - t0)
 
 
-def decay_law(poles: np.ndarray, w_lo: float, bins: int = 8) -> dict | None:
+#: A decay law is a fit that means something only on this many poles at least, over a
+#: frequency range of at least DECAY_MIN_RATIO (a power law over fewer, or over less than
+#: an octave, is any curve).
+DECAY_MIN_POLES = 20
+DECAY_MIN_RATIO = 2.0
+
+
+def decay_law(poles: np.ndarray, w_lo: float, bins: int = 8, lossless: bool = True
+              ) -> dict | None:
     """Fit |Re lambda| = c w^-p to the closed-loop poles with Im >= w_lo: to the envelope
-    (largest |Re| per logarithmic bin) and to all of them (least squares in log-log)."""
+    (largest |Re| per logarithmic bin) and to all of them (least squares in log-log).
+
+    ``meaningful`` says whether the fit is a decay law at all, ``reason`` why not: it
+    needs DECAY_MIN_POLES poles over DECAY_MIN_RATIO in frequency, a positive p (the
+    damping decays), and a lossless plant (a damped plant's poles have a damping floor
+    of their own, whatever the controller does)."""
     p = poles[(poles.imag >= w_lo) & (poles.real < 0)]
     if p.size < 4:
         return None
@@ -408,6 +421,16 @@ def decay_law(poles: np.ndarray, w_lo: float, bins: int = 8) -> dict | None:
                 if k in ("c", "p")})
     out["least_damped"] = {"real": float(p[np.argmin(d)].real),
                            "imag": float(p[np.argmin(d)].imag)}
+    why = []
+    if len(w) < DECAY_MIN_POLES or w.max() < DECAY_MIN_RATIO * w.min():
+        why.append(f"{len(w)} poles over {w.min():.3g}..{w.max():.3g} rad/s (a fit needs "
+                   f"{DECAY_MIN_POLES} over a factor {DECAY_MIN_RATIO:g})")
+    if out["p"] <= 0:
+        why.append(f"|Re lambda| does not decay (exponent {-out['p']:+.2f})")
+    if not lossless:
+        why.append("the plant is damped: its poles have a damping floor of their own")
+    out["meaningful"] = not why
+    out["reason"] = "; ".join(why) or None
     return out
 
 
@@ -420,7 +443,8 @@ def pde_loop(P: ExactPlant, ctrl: Controller, band: float, w_design: float, seed
     cl = closed_loop_poles(P, ctrl, band, seeds, open_loop, eig)
     w_ctrl = float(np.abs(eig[0].imag).max(initial=0.0))
     w_fit = 1.25 * max(w_design, w_ctrl)
-    return cl, decay_law(cl.roots, w_fit if band > 1.5 * w_fit else band / 2)
+    return cl, decay_law(cl.roots, w_fit if band > 1.5 * w_fit else band / 2,
+                         lossless=bool(getattr(P, "lossless", True)))
 
 
 def abscissa_bound(cl: ZeroSet) -> float:

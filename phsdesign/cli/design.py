@@ -95,6 +95,11 @@ def design(
     sa = s["spectral_abscissa"]
     say(f"{cfg['name']}: n_c = {s['n_c']}, inputs = {s['n_inputs']}, "
         f"R_c = {d.alpha:.4g} I ({s['R_c_mode']})")
+    if s["R_c_mode"] == "auto":
+        say(f"  R_c auto: Assump:Rc holds for alpha <= {s['admissible_alpha_certified']:.4g} "
+            f"(certified) and fails at {s['admissible_alpha_below']:.4g}; chosen "
+            f"{s['R_c_auto_safety']:g} x {s['admissible_alpha_certified']:.4g} = "
+            f"{d.alpha:.4g}")
     disc, val = s["discretization"], s["model_validity"]
     say(f"design model ({disc['method']}" + (f" p = {disc['degree']}" if "degree" in disc
                                              else "") + f", {disc['coordinates']}): G "

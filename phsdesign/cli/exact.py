@@ -121,7 +121,9 @@ def exact_cmd(
             say(f"    design loop (model + controller): its {dl['modes']} lowest poles "
                 f"within {dl['max_relative_distance']:.1e} (relative) of the PDE loop's")
         d = res.decay
-        if d is not None:
+        if d is not None and not d.get("meaningful", True):
+            say(f"    no decay law above {d['w_range'][0]:.3g} rad/s: {d['reason']}")
+        elif d is not None:
             say(f"    decay law |Re lambda| ~ {d['c']:.3g} w^({-d['p']:.3f}) above "
                 f"{d['w_range'][0]:.3g} rad/s (envelope; all poles: p = "
                 f"{d['all']['p']:.2f}, spread {d['all']['spread_decades']:.2f} "

@@ -97,7 +97,7 @@ def closed_loop_pde_poles(res) -> Figure:
                lw=0.9, label=f"PDE closed loop ({cl.roots.size} poles, "
                + ("certified" if cl.certified else "NOT certified") + ")")
     d = res.decay
-    if d is not None:
+    if d is not None and d.get("meaningful", True):  # a fit that is no decay law: none
         w = np.geomspace(d["w_range"][0], d["w_range"][1], 50)
         ax.loglog(w, d["c"] * w ** (-d["p"]), "g-", lw=1.4,
                   label=(f"decay law |Re \u03bb| \u2248 {d['c']:.3g} "

@@ -94,17 +94,49 @@ HURWITZ_NOISE_FACTOR = 100.0
 
 
 def check_hurwitz(M: np.ndarray, what: str, assumption: str,
-                  noise_factor: float = HURWITZ_NOISE_FACTOR, eigenvalues=None) -> float:
+                  noise_factor: float = HURWITZ_NOISE_FACTOR, eigenvalues=None,
+                  pbh=None) -> float:
     """Spectral abscissa of ``M`` (its ``eigenvalues`` when known); raise AssumptionError
     unless it is clearly negative (below -noise_factor * eps * ||M||_F, the round-off
-    level of the eigenvalues)."""
+    level of the eigenvalues). The message names the failing mode; with ``pbh = (A, B)``
+    (M = A - B K) it also says whether that mode is uncontrollable (:func:`pbh_test`)."""
     a = spectral_abscissa(M, eigenvalues)
     floor = noise_factor * np.finfo(float).eps * float(np.linalg.norm(M))
     if not a < -floor:
+        ev = np.linalg.eigvals(M) if eigenvalues is None else np.asarray(eigenvalues)
+        mu = complex(ev[np.argmax(ev.real)])
+        mode = (f"the mode lambda = {mu.real:.4g}{mu.imag:+.6g}j "
+                f"({abs(mu.imag):.6g} rad/s)")
+        if pbh is not None:
+            sigma, uncontrollable = pbh_test(*pbh, mu)
+            mode += (f", uncontrollable from the inputs (PBH: sigma_min[A - lambda I, B] "
+                     f"= {sigma:.1e} relative, round-off level): no K moves it"
+                     if uncontrollable else
+                     f", controllable (PBH: sigma_min[A - lambda I, B] = {sigma:.2g} "
+                     "relative): this K does not stabilize it (the LQR weights, or the "
+                     "given design.K)")
         raise AssumptionError(f"Assumption {assumption} fails: {what} is not Hurwitz "
                               f"(spectral abscissa {a:.3e}, not below -{floor:.1e}, its "
-                              f"round-off level)")
+                              f"round-off level); {mode}")
     return a
+
+
+#: sigma_min [A - lambda I, B] / ||[A, B]|| below this (about sqrt(eps)): the mode is
+#: uncontrollable to working precision. lambda is computed from A - B K, so it carries
+#: that matrix's round-off (eps ||A - B K|| times the mode's condition number); a mode
+#: this weakly controllable needs gains beyond 1/sqrt(eps) to move.
+PBH_TOL = 1e-8
+
+
+def pbh_test(A: np.ndarray, B: np.ndarray, mu: complex) -> tuple[float, bool]:
+    """The Popov-Belevitch-Hautus test at ``mu``: (sigma_min [A - mu I, B] relative to
+    ||[A, B]||_2, uncontrollable). The mode mu of A is uncontrollable iff [A - mu I, B]
+    loses rank; its eigenvalue then stays one of A - B K for every K."""
+    n = A.shape[0]
+    MB = np.hstack([A - mu * np.eye(n), B.astype(complex)])
+    scale = max(float(np.linalg.norm(np.hstack([A, B]), 2)), 1e-300)
+    sigma = float(np.linalg.svd(MB, compute_uv=False)[-1]) / scale
+    return sigma, sigma < PBH_TOL
 
 
 def load_gain(path, shape, key="design.K") -> np.ndarray:

@@ -359,7 +359,7 @@ def _design(cfg, n_c, plant) -> Design:
     A_K = A - B @ K
     ev_A, ev_K = np.linalg.eigvals(A), np.linalg.eigvals(A_K)
     abs_A = spectral_abscissa(A, ev_A)
-    abs_AK = check_hurwitz(A_K, "A - B K", "A_BK", eigenvalues=ev_K)
+    abs_AK = check_hurwitz(A_K, "A - B K", "A_BK", eigenvalues=ev_K, pbh=(A, B))
     C_K = -(K.T @ C + C.T @ K)
     t["feedback"] = time.perf_counter() - t0
 
