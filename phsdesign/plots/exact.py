@@ -10,11 +10,11 @@ from .common import fixed_margins, log_labels
 
 def frequency_response(res) -> Figure:
     """|G(s)| (largest singular value) of the exact plant and of the design model along
-    s = w (j + zeta_line), and their relative error with the tolerance and the range of
-    validity."""
-    fig = Figure(figsize=(8.4, 6.6))
-    fixed_margins(fig, left=0.85, hgap=0.12, nrow=2)
-    ax, ax2 = fig.subplots(2, 1, sharex=True, height_ratios=[3, 2])
+    s = w (j + zeta_line), the phase of each port's collocated G_ii, and their relative
+    error with the tolerance and the range of validity."""
+    fig = Figure(figsize=(8.4, 8.6))
+    fixed_margins(fig, left=0.85, hgap=0.12, nrow=3)
+    ax, axp, ax2 = fig.subplots(3, 1, sharex=True, height_ratios=[3, 2, 2])
     w = res.omega
     ge = np.linalg.norm(res.G_exact, 2, axis=(1, 2))
     gm = np.linalg.norm(res.G_model, 2, axis=(1, 2))
@@ -28,6 +28,16 @@ def frequency_response(res) -> Figure:
                  f"{res.G_exact.shape[1]} port(s)", fontsize=10)
     ax.grid(True, which="major", alpha=0.3)
     ax.legend(fontsize=8, loc="lower left")
+    colors = ("k", "tab:blue", "tab:green", "tab:purple")
+    for i in range(res.G_exact.shape[1]):
+        c = colors[i % len(colors)]
+        for G, ls, who in ((res.G_exact, "-", "exact"), (res.G_model, "--", "model")):
+            axp.semilogx(w, np.degrees(np.unwrap(np.angle(G[:, i, i]))), color=c, ls=ls,
+                         lw=1.1 if ls == "-" else 0.9,
+                         label=f"∠G{i + 1}{i + 1} {who}")
+    axp.set_ylabel("phase [°]")
+    axp.grid(True, which="major", alpha=0.3)
+    axp.legend(fontsize=7, loc="lower left", ncol=2)
     ax2.loglog(w, np.maximum(res.error, 1e-17), color="tab:red", lw=1.0,
                label="relative error of the design model")
     if res.G_error_estimate.max() > 0:
