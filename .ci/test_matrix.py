@@ -200,10 +200,13 @@ def main(argv=None):
         print(f"{version:<9} {verdict:<6}  {counts}  ({install}, tests {t_test:.0f} s; "
               f"{python})")
     if not results:
-        print("no interpreter >= 3.10 found")
+        print("no interpreter >= 3.10 found" + (" besides the one skipped" if args.skip_venv
+                                                else ""))
     for path, why in skipped:
         print(f"skipped   {path}: {why}")
-    return 0 if results and all(r[2] == "passed" for r in results) else 1
+    if not results:  # CI on a machine with one Python (--skip-venv): nothing more to run
+        return 0 if args.skip_venv else 1
+    return 0 if all(r[2] == "passed" for r in results) else 1
 
 
 if __name__ == "__main__":
