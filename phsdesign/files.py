@@ -66,6 +66,27 @@ def save_json(path, obj) -> Path:
     return atomic_write_text(path, text + "\n")
 
 
+def save_point(folder, path, obj, expect=None) -> bool:
+    """:func:`save_json` of one point of a batch run into ``folder``'s ``points/`` (robust,
+    sweep; in worker processes), under the folder's shared swap lock (no result set is
+    swapped in meanwhile), and with ``expect`` (the folder's identity when the command
+    loaded it) only while it is still that folder: no point of an old design lands in a
+    re-design's folder. Returns whether it was written."""
+    import os
+
+    real = Path(os.path.realpath(folder))
+    with folder_lock(real, exclusive=False):
+        if expect is not None:
+            try:
+                same = _identity(real) == tuple(expect)
+            except OSError:
+                same = False
+            if not same:
+                return False
+        save_json(path, obj)
+    return True
+
+
 def _clean_floats(o):
     if isinstance(o, dict):
         return {k: _clean_floats(v) for k, v in o.items()}

@@ -929,3 +929,16 @@ def test_a_published_folder_keeps_its_permissions(tmp_path, written, beam1):
     assert stat.S_IMODE(written.stat().st_mode) == 0o2750
     files.write_design(beam1, written, plot=False, update_latest=False)
     assert stat.S_IMODE(written.stat().st_mode) == 0o2750
+
+
+def test_a_point_is_not_written_into_a_re_designed_folder(tmp_path, written, beam1):
+    """robust --out <a loaded design> wrote its points/ without the loaded-folder guard:
+    after a re-design elsewhere, the old design's points landed in the new folder."""
+    files.load_design_files(written)
+    expect = files._LOADED[str(written.resolve())][1]
+    points = files.make_subfolder(written / "points")
+    assert files.save_point(written, points / "a.json", {"x": 1}, expect)
+    subprocess.run([sys.executable, "-m", "phsdesign", "design", str(BEAM), "--out",
+                    str(written), "--no-plot"], check=True, capture_output=True)
+    assert not files.save_point(written, written / "points" / "b.json", {"x": 2}, expect)
+    assert not (written / "points").exists()  # the re-design replaced the folder whole

@@ -20,7 +20,6 @@ import csv
 import hashlib
 import io as _io
 import json
-import os
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -48,7 +47,7 @@ def _key(fprints, cfg, spec: R.RobustSpec, i: int) -> str:
                           ).hexdigest()[:20]
 
 
-def _task(cfg, spec, i, controllers, design_cfg, points_dir, key, force):
+def _task(cfg, spec, i, controllers, design_cfg, points_dir, key, force, expect=None):
     """One sample (a module-level function: it is pickled for the workers). The design
     model, when there is one, is rebuilt from its config (``design_cfg``): plant objects
     hold callables and do not pickle."""
@@ -68,9 +67,7 @@ def _task(cfg, spec, i, controllers, design_cfg, points_dir, key, force):
     design_model = config_mod.build_plant(design_cfg) if design_cfg is not None else None
     rows = R.evaluate(cfg, sample, controllers, spec, design_model)
     res = {"sample": {k: v for k, v in sample.items() if k != "overrides"}, "rows": rows}
-    # not during a swap of the result folder (its real path: the lock is beside it)
-    with io.folder_lock(Path(os.path.realpath(target.parent.parent)), exclusive=False):
-        io.save_json(target, res)
+    io.save_point(target.parent.parent, target, res, expect)  # not into a re-design
     return res
 
 
@@ -161,8 +158,10 @@ def run_robust(source, spec: R.RobustSpec, out, baseline=None, config=None, over
     points = io.make_subfolder(out / "points")
     fps = {k: _fingerprint(c) for k, c in controllers.items()}
     design_cfg = src.config if src.design_model is not None else None
+    # into a design folder this command loaded: points only while it is still that design
+    expect = io._LOADED.get(str(out.resolve()), (None, None))[1]
     args = [(cfg, spec, i, controllers, design_cfg, str(points),
-             _key(fps, cfg, spec, i), force) for i in range(spec.samples)]
+             _key(fps, cfg, spec, i), force, expect) for i in range(spec.samples)]
     tick = progress if callable(progress) else None  # tick(number done)
 
     def result(res, complete=True):

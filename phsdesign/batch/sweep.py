@@ -20,7 +20,6 @@ from __future__ import annotations
 import csv
 import io as _io
 import itertools
-import os
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -177,9 +176,7 @@ def run_point(config_path: str, overrides: dict, verify_nc, points_dir: str,
         row.update(status="error", reason=f"{type(exc).__name__}: {exc}")
     row["wall_time_s"] = time.perf_counter() - t0
     row["skipped"] = False
-    # not during a swap of the result folder (its real path: the lock is beside it)
-    with io.folder_lock(Path(os.path.realpath(target.parent.parent)), exclusive=False):
-        io.save_json(target, row)
+    io.save_point(target.parent.parent, target, row)  # not during a swap of the folder
     return row
 
 
