@@ -490,9 +490,7 @@ class FolderTransaction:
             try:
                 self._swap()
             except OSError as exc:
-                raise ConfigError(self.key, "a folder phsdesign can replace in one rename "
-                                  "(not a mount point)", f"{str(self.out)!r} "
-                                  f"({exc.strerror or exc})") from None
+                raise _not_replaceable(self.key, self.out, exc) from None
 
     def _swap(self):
         _exchange(self.stage, self.real)
@@ -502,6 +500,12 @@ class FolderTransaction:
     def final(self, files: dict) -> dict:
         """{kind: path in the staging folder} -> {kind: path once published}."""
         return {k: self.out / Path(p).relative_to(self.stage) for k, p in files.items()}
+
+
+def _not_replaceable(key: str, shown: Path, exc: OSError) -> ConfigError:
+    """The error of a swap the file system refused (a mount point, a read-only parent)."""
+    return ConfigError(key, "a folder phsdesign can replace in one rename (not a mount "
+                       "point)", f"{str(shown)!r} ({exc.strerror or exc})")
 
 
 def _exchange(stage: Path, out: Path):
@@ -683,9 +687,7 @@ class ResultSet:
                 _exchange(fresh, out)
             except OSError as exc:
                 _rmtree(fresh)
-                raise ConfigError(self.key, "a folder phsdesign can replace in one rename "
-                                  "(not a mount point)", f"{str(self.out)!r} "
-                                  f"({exc.strerror or exc})") from None
+                raise _not_replaceable(self.key, self.out, exc) from None
             except BaseException:
                 _rmtree(fresh)
                 raise

@@ -57,3 +57,16 @@ def write_config(tmp_path: Path, text: str, name: str = "config.yaml") -> Path:
     path = Path(tmp_path) / name
     path.write_text(textwrap.dedent(text))
     return path
+
+
+def one_line(result, status, *fragments):
+    """Exit ``status``, one line on stderr holding ``fragments``, no traceback, and no
+    'internal error' (exit 4 is a bug)."""
+    assert result.exit_code == status, (result.exit_code, result.stderr, result.stdout)
+    lines = [ln for ln in result.stderr.splitlines() if ln.strip()]
+    assert len(lines) == 1, result.stderr
+    assert "internal error" not in lines[0] and "Traceback" not in result.output
+    for f in fragments:
+        assert f in lines[0], lines[0]
+    assert len(lines[0]) <= 1000
+    return lines[0]

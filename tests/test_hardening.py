@@ -16,7 +16,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import ROOT, write_config
+from conftest import ROOT, one_line, write_config
 
 from phsdesign import files, folders
 from phsdesign.cli import app
@@ -25,19 +25,6 @@ from phsdesign.spec.config import load_config, safe_load
 from phsdesign.spec.expr import compile_expression
 
 BEAM = ROOT / "configs" / "beam.yaml"
-
-
-def one_line(result, status, *fragments):
-    """Exit ``status``, one line on stderr holding ``fragments``, no traceback, and no
-    'internal error' (exit 4 is a bug)."""
-    assert result.exit_code == status, (result.exit_code, result.stderr, result.stdout)
-    lines = [ln for ln in result.stderr.splitlines() if ln.strip()]
-    assert len(lines) == 1, result.stderr
-    assert "internal error" not in lines[0] and "Traceback" not in result.output
-    for f in fragments:
-        assert f in lines[0], lines[0]
-    assert len(lines[0]) <= 1000
-    return lines[0]
 
 
 def design_cli(runner, cfg, out, *extra):

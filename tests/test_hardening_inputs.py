@@ -32,7 +32,7 @@ import pytest
 import scipy.io
 import scipy.linalg as sla
 import scipy.sparse as sps
-from conftest import ROOT, write_config
+from conftest import ROOT, one_line, write_config
 from typer.testing import CliRunner
 
 import phsdesign
@@ -44,18 +44,6 @@ BEAM = ROOT / "configs" / "beam.yaml"
 WAVE = ROOT / "configs" / "wave.yaml"
 KV = "plant.damping={kelvin_voigt: {shear: 1e-7, bending: 1e-7}}"
 runner = CliRunner()
-
-
-def one_line(result, status, *fragments):
-    """Exit ``status``, one error line on stderr holding ``fragments``, no internal error
-    and no traceback."""
-    assert result.exit_code == status, (result.exit_code, result.stderr, result.stdout)
-    lines = [ln for ln in result.stderr.splitlines() if ln.strip()]
-    assert len(lines) == 1, result.stderr
-    assert "internal error" not in lines[0] and "Traceback" not in result.output
-    for f in fragments:
-        assert f in lines[0], lines[0]
-    return lines[0]
 
 
 def run(*args):

@@ -79,6 +79,7 @@ from ..spec import config as config_mod
 from .certificate import certificate, energy_max_real, power_balance
 from .loop import DENSE_HARD_MAX, closed_loop, discrete_loop
 from .passivity import PassivityResult, passivity
+from .sampling import check_sample_time
 from .spectrum import EPS, Spectrum, band_spectrum, dense_spectrum, plant_spectrum
 
 #: Dense eigenvalues up to this many closed-loop states (n_h + n_c), sparse beyond.
@@ -308,8 +309,6 @@ def verify_pair(plant: PHSystem, ctrl: Controller, method: str = "dense",
     every pair: designs, baselines, reduced, discrete and external controllers."""
     label = label or f"{ctrl.name} ({ctrl.kind})"
     if ctrl.discrete:
-        from .digital import check_sample_time
-
         check_sample_time(ctrl.dt, plant, None,
                           f"{ctrl.info.get('source', 'controller ' + repr(ctrl.name))} (dt)")
         Acl, _ = discrete_loop(plant, ctrl)
