@@ -287,7 +287,7 @@ def digital(source, dt: float, methods=("tustin",), delay: int = 0, n_c: int | N
                           "controller is verified or simulated as it is: phsdesign verify, "
                           "phsdesign simulate)", f"a discrete controller with dt = "
                           f"{ctrl.dt:g} s")
-    check_ports(ctrl, cfg["plant"]["boundary"]["right"], "--config" if config else "plant")
+    check_ports(ctrl, config_mod.plant_ports(cfg["plant"]), "--config" if config else "plant")
     dt = check_dt(dt)
     for m in methods:
         if m not in METHODS:

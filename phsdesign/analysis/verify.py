@@ -554,7 +554,7 @@ def verify(source, n_c: int, baseline=None, method: str = "auto", band: tuple | 
     src = as_source(source)
     cfg = plant_config(src, config, overrides)
     ctrl = src.controller
-    check_ports(ctrl, cfg["plant"]["boundary"]["right"], "--config" if config is not None
+    check_ports(ctrl, config_mod.plant_ports(cfg["plant"]), "--config" if config is not None
                 else "plant")
     t["load"] = time.perf_counter() - t0
     n_c = check_size(cfg, n_c)

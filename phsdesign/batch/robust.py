@@ -142,7 +142,7 @@ def run_robust(source, spec: R.RobustSpec, out, baseline=None, config=None, over
     src = as_source(source)
     cfg = plant_config(src, config, overrides)
     ctrl = src.controller
-    check_ports(ctrl, cfg["plant"]["boundary"]["right"], "--config" if config else "plant")
+    check_ports(ctrl, config_mod.plant_ports(cfg["plant"]), "--config" if config else "plant")
     spec = R.RobustSpec(**{**spec.__dict__, "n_c": check_size(cfg, spec.n_c, "--nc")})
     label = "spr" if ctrl.ph is not None else "controller"
     controllers = {label: ctrl}

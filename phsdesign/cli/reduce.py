@@ -56,6 +56,7 @@ def reduce(
     from ..analysis.verify import plant_config
     from ..controller import check_ports
     from ..paths import check_path, check_source
+    from ..spec.config import plant_ports
     from ..synthesis.reduce import METHODS, check_reducible
 
     t0 = time.perf_counter()
@@ -88,7 +89,7 @@ def reduce(
     check_reducible(ctrl, order if order is not None else ctrl.m)
     orders = R.parse_orders(sweep_) if sweep_ is not None else []
     cfg = plant_config(src, config, set_ or ())
-    check_ports(ctrl, cfg["plant"]["boundary"]["right"], "--config" if config else "plant")
+    check_ports(ctrl, plant_ports(cfg["plant"]), "--config" if config else "plant")
     scen = sim_mod.scenario(cfg, plant_n_c=nc)
     from .. import limits
 

@@ -62,6 +62,10 @@ class PHSystem:
     input_names: tuple = ()
     output_names: tuple = ()
     basis: object = field(default=None, repr=False)
+    #: Start of each variable's block (and the end of the fields) when the variables
+    #: have different sizes or rigid bodies follow the fields (their states come after
+    #: offsets[-1]); None: every variable has N entries.
+    offsets: tuple | None = None
 
     @property
     def method(self) -> str:
@@ -111,7 +115,15 @@ class PHSystem:
 
     def block(self, i: int) -> slice:
         """Slice of the state vector holding variable ``i``."""
+        if self.offsets is not None:
+            return slice(self.offsets[i], self.offsets[i + 1])
         return slice(i * self.N, (i + 1) * self.N)
+
+    @property
+    def body_states(self) -> slice:
+        """Slice of the rigid bodies' states (x = momentum / sqrt(m)); empty if none."""
+        end = self.offsets[-1] if self.offsets is not None else self.pde.n * self.N
+        return slice(end, self.n)
 
     def energy(self, x: np.ndarray) -> np.ndarray:
         """H = 1/2 x^T Q x; ``x`` may be (n,) or (n, k) (one column per sample)."""
@@ -252,6 +264,11 @@ def discretize(pde: PortHamiltonianPDE, N: int, sparse: bool = False) -> PHSyste
     (with the zero columns of the clamped end removed from B). See :func:`assemble`;
     ``sparse`` gives CSR matrices (refined plants of 1e4..1e5 states).
     """
+    if not pde.paper_boundary:
+        raise ConfigError("plant.boundary", "the paper's boundary for the staggered grid "
+                          "(held at the left end, free or force-driven at the right, no "
+                          "bodies): other boundaries need plant.discretization fem or "
+                          "spectral", _describe(pde))
     J, R, q, B, pts = assemble(pde, N, sparse=sparse)
     grid = {name: pts[i] for i, name in enumerate(pde.variables)}
     if sparse:
@@ -263,6 +280,18 @@ def discretize(pde: PortHamiltonianPDE, N: int, sparse: bool = False) -> PHSyste
     return PHSystem(J=J, R=R, Q=Q, B=B, grid=grid, h=grid_step(pde.domain, int(N)),
                     N=int(N), pde=pde, input_names=tuple(pde.ports),
                     output_names=tuple(pde.output_names.get(p, p) for p in pde.ports))
+
+
+def _describe(pde: PortHamiltonianPDE) -> str:
+    parts = []
+    for end in ("left", "right"):
+        ts = pde.terminations[end]
+        parts.append(f"{end}: " + ", ".join(
+            ("body" if t.body is not None else "") +
+            (f"{t.given} port" if t.port is not None and t.body is None else
+             "" if t.body is not None else ("held" if t.given == "flow" else "free"))
+            for t in ts))
+    return "; ".join(parts)
 
 
 def eigenfrequencies(P: PHSystem, k: int | None = None, eigenvalues=None) -> np.ndarray:

@@ -100,6 +100,24 @@ class GalerkinBasis:
     kinds: tuple
     T: tuple
     rules: dict
+    #: Per variable: ``"L2"`` (discontinuous, degree p - 1) or ``"H1"`` (continuous,
+    #: degree p), and the ends (left, right) where an H1 space vanishes (essential).
+    spaces: tuple = ()
+    drops: tuple = ()
+
+    def space(self, i: int) -> str:
+        if self.spaces:
+            return self.spaces[i]
+        return "L2" if self.kinds[i] == "strain" else "H1"
+
+    def drop(self, i: int) -> tuple:
+        if self.drops:
+            return self.drops[i]
+        return (False, False) if self.kinds[i] == "strain" else (True, False)
+
+    def size(self, i: int) -> int:
+        """Functions of variable ``i``: N for L2, N + 1 minus its essential ends for H1."""
+        return dof_count(self.space(i), self.n_elements, self.degree, *self.drop(i))
 
     @property
     def n_elements(self) -> int:
@@ -109,19 +127,27 @@ class GalerkinBasis:
     def N(self) -> int:
         return self.n_elements * self.degree
 
-    def local_nodes(self, kind: str) -> np.ndarray:
-        return gauss(self.degree)[0] if kind == "strain" else lobatto(self.degree + 1)[0]
+    def _index(self, i) -> int:
+        """A variable index, or the first variable of a kind (``"momentum"``)."""
+        return self.kinds.index(i) if isinstance(i, str) else int(i)
 
-    def _dofs(self, kind: str) -> np.ndarray:
-        return dof_map(kind, self.n_elements, self.degree)
+    def local_nodes(self, i) -> np.ndarray:
+        i = self._index(i)
+        return gauss(self.degree)[0] if self.space(i) == "L2" else lobatto(self.degree + 1)[0]
 
-    def node_positions(self, kind: str) -> np.ndarray:
-        """Physical positions of the N nodal functions of a variable of ``kind``."""
-        t = self.local_nodes(kind)
+    def _dofs(self, i) -> np.ndarray:
+        i = self._index(i)
+        return dof_map(self.space(i), self.n_elements, self.degree, *self.drop(i))
+
+    def node_positions(self, i) -> np.ndarray:
+        """Physical positions of the nodal functions of variable ``i`` (an index, or a
+        kind: its first variable)."""
+        i = self._index(i)
+        t = self.local_nodes(i)
         x0, he = self.edges[:-1], np.diff(self.edges)
         z = x0[:, None] + (t[None, :] + 1.0) * he[:, None] / 2
-        dofs = self._dofs(kind)
-        out = np.empty(self.N)
+        dofs = self._dofs(i)
+        out = np.empty(self.size(i))
         keep = dofs >= 0
         out[dofs[keep]] = z[keep]
         return out
@@ -136,13 +162,12 @@ class GalerkinBasis:
         """(len(z), N): the value of energy variable ``i`` at ``z`` from its block of
         the state."""
         z = np.atleast_1d(np.asarray(z, float))
-        kind = self.kinds[i]
         e = np.clip(np.searchsorted(self.edges, z, side="right") - 1, 0, self.n_elements - 1)
         x0, he = self.edges[e], self.edges[e + 1] - self.edges[e]
         t = 2.0 * (z - x0) / he - 1.0
-        Phi = lagrange(self.local_nodes(kind), t)
-        dofs = self._dofs(kind)[e]
-        out = np.zeros((len(z), self.N))
+        Phi = lagrange(self.local_nodes(i), t)
+        dofs = self._dofs(i)[e]
+        out = np.zeros((len(z), self.size(i)))
         rows = np.repeat(np.arange(len(z)), Phi.shape[1])
         cols = dofs.ravel()
         keep = cols >= 0
@@ -154,11 +179,10 @@ class GalerkinBasis:
         (Gauss quadrature of degree enough for the polynomial integrand). order 2 is
         the double integral (Cauchy's formula), e.g. w = int (z1 + int z3)."""
         z = np.atleast_1d(np.asarray(z, float))
-        kind = self.kinds[i]
         tq, wq = gauss(self.degree + order + 1)
-        nodes = self.local_nodes(kind)
-        dofs = self._dofs(kind)
-        out = np.zeros((len(z), self.N))
+        nodes = self.local_nodes(i)
+        dofs = self._dofs(i)
+        out = np.zeros((len(z), self.size(i)))
         fact = float(np.prod(np.arange(1, order)))
         for e in range(self.n_elements):
             lo = self.edges[e]
@@ -184,29 +208,41 @@ class GalerkinBasis:
         projection of ``fn`` (a callable of zeta): x_i = T_i^T int phi fn, by the
         quadrature of the mass matrix. Used for static equilibria: with the exact
         stresses projected, J e + B u = 0 holds for the discrete model."""
-        kind = self.kinds[i]
-        t, w = self.rules[(kind, kind)]
-        nodes = self.local_nodes(kind)
+        sp = self.space(i)
+        t, w = self.rules[(sp, sp)]
+        nodes = self.local_nodes(i)
         Phi = lagrange(nodes, t)
         x0, he = self.edges[:-1], np.diff(self.edges)
         zq = x0[:, None] + (t[None, :] + 1.0) * he[:, None] / 2
         f = np.broadcast_to(np.asarray(fn(zq), float), zq.shape)
         loc = np.einsum("eq,qj->ej", f * w[None, :] * he[:, None] / 2, Phi)
-        b = np.zeros(self.N)
-        dofs = self._dofs(kind)
+        b = np.zeros(self.size(i))
+        dofs = self._dofs(i)
         keep = dofs >= 0
         np.add.at(b, dofs[keep], loc[keep])
         T = self.T[i]
         return T * b if T.ndim == 1 else T.T @ b
 
 
-def dof_map(kind: str, E: int, p: int) -> np.ndarray:
-    """(E, nloc) global index of each local function of E elements of degree p: strains
-    element by element, momenta continuous across elements (shared end nodes); -1 where
-    clamped (psi(a) = 0)."""
-    if kind == "strain":
+def dof_map(space: str, E: int, p: int, drop_left: bool = True,
+            drop_right: bool = False) -> np.ndarray:
+    """(E, nloc) global index of each local function of E elements of degree p: ``L2``
+    (also ``"strain"``) element by element, ``H1`` (also ``"momentum"``) continuous
+    across elements (shared end nodes); -1 where an H1 function vanishes at an
+    essential end (the paper's clamped end: psi(a) = 0, the default)."""
+    if space in ("L2", "strain"):
         return np.arange(E * p).reshape(E, p)
-    return (np.arange(E)[:, None] * p + np.arange(p + 1)[None, :]) - 1
+    d = (np.arange(E)[:, None] * p + np.arange(p + 1)[None, :]) - int(drop_left)
+    if drop_right:
+        d[d == E * p - int(drop_left)] = -1
+    return d
+
+
+def dof_count(space: str, E: int, p: int, drop_left: bool, drop_right: bool) -> int:
+    """Functions of a space (:func:`dof_map`)."""
+    if space in ("L2", "strain"):
+        return E * p
+    return E * p + 1 - int(drop_left) - int(drop_right)
 
 
 def mesh_for(N: int, method: str, degree: int | None, domain) -> tuple[np.ndarray, int]:
@@ -223,12 +259,45 @@ def mesh_for(N: int, method: str, degree: int | None, domain) -> tuple[np.ndarra
 
 
 def _rules(p: int, mass: str, varying: bool) -> dict:
+    """Quadrature per pair of spaces (``L2``, ``H1``); the kinds name the spaces of
+    the paper's configuration (strain: L2, momentum: H1), kept for callers."""
     if mass == "lumped":
-        return {("strain", "strain"): gauss(p), ("momentum", "momentum"): lobatto(p + 1),
-                ("strain", "momentum"): gauss(p + 1), ("momentum", "strain"): gauss(p + 1)}
-    nq = p + 2 + (p if varying else 0)
-    r = gauss(nq)
-    return {(k1, k2): r for k1 in ("strain", "momentum") for k2 in ("strain", "momentum")}
+        r = {("L2", "L2"): gauss(p), ("H1", "H1"): lobatto(p + 1),
+             ("L2", "H1"): gauss(p + 1), ("H1", "L2"): gauss(p + 1)}
+    else:
+        nq = p + 2 + (p if varying else 0)
+        r = {(k1, k2): gauss(nq) for k1 in ("L2", "H1") for k2 in ("L2", "H1")}
+    name = {"L2": "strain", "H1": "momentum"}
+    r.update({(name[k1], name[k2]): v for (k1, k2), v in list(r.items())})
+    return r
+
+
+def schemes(pde: PortHamiltonianPDE) -> list:
+    """Per conjugate pair, the integration by parts: ``A`` (the momentum equation's:
+    efforts natural, strains L2 and momenta H1; the paper's configuration) or ``B``
+    (the strain equation's: flows natural, strains H1 and momenta L2), and the essential
+    ends (left, right) of its H1 variable. An end that gives an effort through a port
+    needs A; one that gives a flow through a port or a body needs B."""
+    out = []
+    for k, (q, pm) in enumerate(pde.pairs):
+        ends = [pde.terminations[e][k] for e in ("left", "right")]
+        need_a = [t.given == "effort" and t.port is not None for t in ends]
+        need_b = [t.given == "flow" and (t.port is not None or t.body is not None)
+                  for t in ends]
+        if any(need_a) and any(need_b):
+            names = (pde.variables[q], pde.variables[pm])
+            raise ConfigError("plant.boundary", "on each conjugate pair, ports of one "
+                              "causality (an effort given at one end and a flow or a body "
+                              "at the other need a domain split, not built)",
+                              f"pair {names}: an effort port at the "
+                              f"{'left' if need_a[0] else 'right'} end and a flow port or "
+                              f"body at the {'left' if need_b[0] else 'right'} end")
+        if any(need_b):
+            out.append(("B", tuple(t.given == "effort" and t.port is None for t in ends)))
+        else:
+            out.append(("A", tuple(t.given == "flow" and t.port is None and t.body is None
+                                   for t in ends)))
+    return out
 
 
 def discretize(pde: PortHamiltonianPDE, N: int, method: str = "fem", degree: int | None = 1,
@@ -242,6 +311,14 @@ def discretize(pde: PortHamiltonianPDE, N: int, method: str = "fem", degree: int
     returns CSR matrices (dense content for a consistent mass). ``symmetrize=False``
     returns J and R as assembled, before their round-off asymmetry is removed (the
     tests check that assembly, not the symmetrization).
+
+    Boundaries (``pde.terminations``, :mod:`phsdesign.spec.boundary`): each conjugate
+    pair is integrated by parts in the equation whose boundary term its ports need
+    (:func:`schemes`); an H1 variable vanishes at its held ends. A variable then has
+    N functions (L2, or H1 with one essential end), N + 1 or N - 1; rigid bodies add one
+    state each, after the fields: x_body = momentum / sqrt(m), coupled to the field's
+    flow port by a skew block of J (a gyrator: the body's velocity drives the end,
+    the end's force acts back on the body).
     """
     from .discretize import PHSystem
 
@@ -259,15 +336,34 @@ def discretize(pde: PortHamiltonianPDE, N: int, method: str = "fem", degree: int
     coeffs = list(pde.L_diag) + list(kv.values()) + list(visc.values())
     varying = not all(_is_constant(f, a, b) for f in coeffs)
     rules = _rules(p, mass, varying)
-    nodes = {"strain": gauss(p)[0], "momentum": lobatto(p + 1)[0]}
+    # per variable: its space and essential ends, from the scheme of its pair
+    sch = schemes(pde)
+    spaces, drops = [None] * n, [None] * n
+    for (q, pm), (kind, ess) in zip(pde.pairs, sch, strict=True):
+        h1, l2 = (pm, q) if kind == "A" else (q, pm)
+        spaces[h1], drops[h1] = "H1", ess
+        spaces[l2], drops[l2] = "L2", (False, False)
+    for (q, _), (kind, _) in zip(pde.pairs, sch, strict=True):
+        if kind == "B" and q in kv:
+            raise ConfigError("plant.damping.kelvin_voigt", "Kelvin-Voigt damping on a "
+                              "pair driven by a velocity or holding a body (its strain "
+                              "rate then depends on the input; not built)",
+                              f"damping on {pde.variables[q]!r}")
+    nodes = {"L2": gauss(p)[0], "H1": lobatto(p + 1)[0]}
     x0, he = edges[:-1], np.diff(edges)
-    dofs = {k: dof_map(k, E, p) for k in ("strain", "momentum")}
+    dofs = [dof_map(spaces[i], E, p, *drops[i]) for i in range(n)]
+    sizes = [dof_count(spaces[i], E, p, *drops[i]) for i in range(n)]
+    if min(sizes) < 1:
+        raise ConfigError("plant.n_c", "more functions per variable (both ends of a "
+                          "variable are held)", f"{N} functions per variable")
 
-    def form(kr, kc, coef=None, deriv=False):
-        """Global N x N matrix of int phi_r coef phi_c (phi_c' with ``deriv``), CSR."""
-        t, w = rules[(kr, kc)]
-        Pr = lagrange(nodes[kr], t)
-        Pc = lagrange_dx(nodes[kc], t) if deriv else lagrange(nodes[kc], t)
+    def form(r, c, coef=None, deriv=False):
+        """Matrix of int phi_r coef phi_c (phi_c' with ``deriv``) between the spaces of
+        variables r and c, CSR."""
+        sr, sc = spaces[r], spaces[c]
+        t, w = rules[(sr, sc)]
+        Pr = lagrange(nodes[sr], t)
+        Pc = lagrange_dx(nodes[sc], t) if deriv else lagrange(nodes[sc], t)
         zq = x0[:, None] + (t[None, :] + 1.0) * he[:, None] / 2
         wq = w[None, :] * he[:, None] / 2
         if coef is not None:
@@ -275,10 +371,11 @@ def discretize(pde: PortHamiltonianPDE, N: int, method: str = "fem", degree: int
         if deriv:
             wq = wq * (2.0 / he)[:, None]
         loc = np.einsum("qi,eq,qj->eij", Pr, wq, Pc)
-        rows = np.broadcast_to(dofs[kr][:, :, None], loc.shape).ravel()
-        cols = np.broadcast_to(dofs[kc][:, None, :], loc.shape).ravel()
+        rows = np.broadcast_to(dofs[r][:, :, None], loc.shape).ravel()
+        cols = np.broadcast_to(dofs[c][:, None, :], loc.shape).ravel()
         keep = (rows >= 0) & (cols >= 0)
-        M = sps.coo_matrix((loc.ravel()[keep], (rows[keep], cols[keep])), shape=(N, N))
+        M = sps.coo_matrix((loc.ravel()[keep], (rows[keep], cols[keep])),
+                           shape=(sizes[r], sizes[c]))
         M = M.tocsr()
         M.eliminate_zeros()
         return M
@@ -286,9 +383,9 @@ def discretize(pde: PortHamiltonianPDE, N: int, method: str = "fem", degree: int
     lumped = mass == "lumped"
     # per variable: mass M_i, energy K_i, and Y_i = M_i^-1 C_i, T_i = C_i^-T (K = C C^T)
     Ys, Ts = [], []
-    for i, k in enumerate(kinds):
-        M = form(k, k)
-        K = form(k, k, pde.L_diag[i])
+    for i in range(n):
+        M = form(i, i)
+        K = form(i, i, pde.L_diag[i])
         if lumped:
             m, kd = M.diagonal(), K.diagonal()
             if not np.all(np.isfinite(kd)) or kd.min() <= 0:
@@ -306,7 +403,7 @@ def discretize(pde: PortHamiltonianPDE, N: int, method: str = "fem", degree: int
                                   "positive definite energy matrix)", "an indefinite one") \
                     from None
             Ys.append(sla.cho_solve(sla.cho_factor(Md), Cl))
-            Ts.append(sla.solve_triangular(Cl, np.eye(N), lower=True).T)  # C^-T
+            Ts.append(sla.solve_triangular(Cl, np.eye(sizes[i]), lower=True).T)  # C^-T
 
     def congruence(X, r, c):
         """Y_r^T X Y_c (the blocks of J, R in energy coordinates)."""
@@ -321,32 +418,40 @@ def discretize(pde: PortHamiltonianPDE, N: int, method: str = "fem", degree: int
     def add(blocks, r, c, X):
         blocks[r][c] = X if blocks[r][c] is None else blocks[r][c] + X
 
-    for q, pm in pde.pairs:
+    for (q, pm), (kind, _) in zip(pde.pairs, sch, strict=True):
         s = pde.P1[q, pm]
-        G = form("strain", "momentum", deriv=True)           # int phi_q psi_p'
-        add(Jb, q, pm, congruence(s * G, q, pm))
-        add(Jb, pm, q, congruence(-s * G.T, pm, q))
+        if kind == "A":
+            G = form(q, pm, deriv=True)                      # int phi_q psi_p'
+            add(Jb, q, pm, congruence(s * G, q, pm))
+            add(Jb, pm, q, congruence(-s * G.T, pm, q))
+        else:
+            G = form(pm, q, deriv=True)                      # int psi_p phi_q'
+            add(Jb, pm, q, congruence(s * G, pm, q))
+            add(Jb, q, pm, congruence(-s * G.T, q, pm))
     P0 = 0.5 * (pde.P0 - pde.P0.T)
     for r in range(n):
         for c in range(n):
             if r != c and P0[r, c] != 0:
-                add(Jb, r, c, congruence(P0[r, c] * form(kinds[r], kinds[c]), r, c))
+                add(Jb, r, c, congruence(P0[r, c] * form(r, c), r, c))
     G0 = 0.5 * (pde.G0 + pde.G0.T)
     for r in range(n):
         for c in range(n):
             if G0[r, c] != 0:
-                add(Rb, r, c, congruence(G0[r, c] * form(kinds[r], kinds[c]), r, c))
+                add(Rb, r, c, congruence(G0[r, c] * form(r, c), r, c))
     for pm, cfn in visc.items():
-        add(Rb, pm, pm, congruence(form("momentum", "momentum", cfn), pm, pm))
+        add(Rb, pm, pm, congruence(form(pm, pm, cfn), pm, pm))
 
     def assemble(blocks):
-        Z = sps.csr_matrix((N, N))
+        def zero(r, c):
+            return sps.csr_matrix((sizes[r], sizes[c]))
+
         if lumped:
-            return sps.bmat([[X if X is not None else Z for X in row] for row in blocks],
+            return sps.bmat([[X if X is not None else zero(r, c)
+                              for c, X in enumerate(row)] for r, row in enumerate(blocks)],
                             format="csr")
         return np.block([[np.asarray(X.toarray() if sps.issparse(X) else X)
-                          if X is not None else np.zeros((N, N)) for X in row]
-                         for row in blocks])
+                          if X is not None else np.zeros((sizes[r], sizes[c]))
+                          for c, X in enumerate(row)] for r, row in enumerate(blocks)])
 
     J = assemble(Jb)
     R = assemble(Rb)
@@ -354,20 +459,55 @@ def discretize(pde: PortHamiltonianPDE, N: int, method: str = "fem", degree: int
         J = 0.5 * (J - J.T)
         R = 0.5 * (R + R.T)
 
-    nc = n * N
-    Bcols = []
-    last = N - 1  # the momentum function of the node at b
-    for qi in pde.ports.values():
-        col = np.zeros(nc)
-        for q, pm in pde.pairs:
-            if q == qi:
-                col[pm * N + last] += pde.P1[qi, pm]
-        Bcols.append(col)
-    Bu = np.column_stack(Bcols) if Bcols else np.zeros((nc, 0))
-    B = np.zeros_like(Bu)
-    for i in range(n):
-        blk = slice(i * N, (i + 1) * N)
-        B[blk] = (Ys[i][:, None] * Bu[blk]) if lumped else Ys[i].T @ Bu[blk]
+    offsets = np.r_[0, np.cumsum(sizes)].astype(int)
+    nf = int(offsets[-1])
+
+    def end_column(k, end):
+        """The boundary column (raw coefficients) of pair k's natural port at ``end``:
+        scheme A, an effort u enters the momentum equation (sigma psi(b) u,
+        +sigma psi(a) u at a with u = -e_q(a)); scheme B, a flow u = sigma e_p enters
+        the strain equation (phi(b) u, -phi(a) u)."""
+        q, pm = pde.pairs[k]
+        kind = sch[k][0]
+        var = pm if kind == "A" else q
+        col = np.zeros(nf)
+        node = 0 if end == "left" else sizes[var] - 1
+        val = pde.P1[q, pm] if kind == "A" else (1.0 if end == "right" else -1.0)
+        col[offsets[var] + node] = val
+        return col
+
+    def to_energy(col):
+        out = np.zeros_like(col)
+        for i in range(n):
+            blk = slice(offsets[i], offsets[i + 1])
+            out[blk] = (Ys[i] * col[blk]) if lumped else Ys[i].T @ col[blk]
+        return out
+
+    plist = pde.port_list
+    bodies = pde.bodies
+    nb = len(bodies)
+    nc = nf + nb
+    B = np.zeros((nc, len(plist)))
+    body_of = {}
+    for j, (end, k, _, _) in enumerate(bodies):
+        body_of[(end, k)] = j
+    for j, port in enumerate(plist):
+        if port.given == "body":
+            continue
+        B[:nf, j] = to_energy(end_column(port.pair, port.end))
+    if nb:
+        Cb = np.zeros((nf, nb))
+        for j, (end, k, m_, pidx) in enumerate(bodies):
+            Cb[:, j] = to_energy(end_column(k, end)) / np.sqrt(m_)
+            if pidx is not None:
+                B[nf + j, pidx] = 1.0 / np.sqrt(m_)
+        if sps.issparse(J):
+            Cs = sps.csr_matrix(Cb)
+            J = sps.bmat([[J, Cs], [-Cs.T, None]], format="csr")
+            R = sps.bmat([[R, None], [None, sps.csr_matrix((nb, nb))]], format="csr")
+        else:
+            J = np.block([[J, Cb], [-Cb.T, np.zeros((nb, nb))]])
+            R = np.block([[R, np.zeros((nf, nb))], [np.zeros((nb, nf)), np.zeros((nb, nb))]])
 
     if kv:
         strains = sorted(kv)
@@ -378,13 +518,13 @@ def discretize(pde: PortHamiltonianPDE, N: int, method: str = "fem", degree: int
                                       "J does not couple to another strain",
                                       f"a P0 coupling of strains {s1} and {s2}")
         cols, mids = [], []
-        for s in strains:
-            Ct = form("strain", "strain",
-                      lambda z, s=s: np.asarray(kv[s](z), float) * pde.L_diag[s](z))
-            T = Ts[s]
+        for s_ in strains:
+            Ct = form(s_, s_,
+                      lambda z, s_=s_: np.asarray(kv[s_](z), float) * pde.L_diag[s_](z))
+            T = Ts[s_]
             mids.append(sps.diags(T * Ct.diagonal() * T) if lumped
                         else T.T @ Ct.toarray() @ T)
-            cols.append(np.arange(s * N, (s + 1) * N))
+            cols.append(np.arange(offsets[s_], offsets[s_ + 1]))
         idx = np.concatenate(cols)
         JS = J[:, idx]
         Cm = sps.block_diag(mids, format="csr") if lumped else sla.block_diag(*mids)
@@ -400,12 +540,15 @@ def discretize(pde: PortHamiltonianPDE, N: int, method: str = "fem", degree: int
         Q = sps.identity(nc, format="csr")
     else:
         Q = np.eye(nc)
-    basis = GalerkinBasis(method, edges, p, mass, tuple(kinds), tuple(Ts), rules)
-    grid = {name: basis.node_positions(kinds[i]) for i, name in enumerate(pde.variables)}
+    basis = GalerkinBasis(method, edges, p, mass, tuple(kinds), tuple(Ts), rules,
+                          tuple(spaces), tuple(drops))
+    grid = {name: basis.node_positions(i) for i, name in enumerate(pde.variables)}
     # h: the element length of fem; for the one spectral element the mean spacing of its
     # N functions, so that orders fitted against h (exact's convergence table) see N grow
     h = float((b - a) / (N if method == "spectral" else E))
+    uniform = all(sz == N for sz in sizes) and not nb
     return PHSystem(J=J, R=R, Q=Q, B=B, grid=grid, h=h, N=N, pde=pde,
-                    input_names=tuple(pde.ports),
-                    output_names=tuple(pde.output_names.get(p_, p_) for p_ in pde.ports),
-                    basis=basis)
+                    input_names=pde.input_names or tuple(pde.ports),
+                    output_names=pde.output_list or tuple(
+                        pde.output_names.get(p_, p_) for p_ in pde.ports),
+                    basis=basis, offsets=None if uniform else tuple(int(o) for o in offsets))

@@ -17,7 +17,7 @@ paper's examples have that form; :meth:`PortHamiltonianPDE.__post_init__` checks
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -70,6 +70,8 @@ class PortHamiltonianPDE:
     output_names: dict = field(default_factory=dict)
     parameters: dict = field(default_factory=dict)
     damping: dict = field(default_factory=dict)
+    terminations: dict = field(default_factory=dict)
+    port_list: tuple = ()
 
     def __post_init__(self):
         n = len(self.variables)
@@ -93,6 +95,31 @@ class PortHamiltonianPDE:
             if k not in ("strain", "momentum"):
                 raise ConfigError("plant.kinds", "'strain' or 'momentum'", repr(k))
         _ = self.pairs  # evaluated for its check: raises ConfigError on a bad pairing
+        if not self.terminations:
+            # the paper's configuration: held at a, the ports' efforts given at b
+            object.__setattr__(self, "terminations", _paper_terminations(self))
+
+    @property
+    def input_names(self) -> tuple:
+        return tuple(p.name for p in self.port_list)
+
+    @property
+    def output_list(self) -> tuple:
+        return tuple(p.output for p in self.port_list)
+
+    @property
+    def paper_boundary(self) -> bool:
+        """Held at a, free or force-driven at b, no bodies: the paper's configuration
+        (the one the staggered grid represents)."""
+        from ..spec.boundary import is_paper_boundary
+
+        return is_paper_boundary(self.terminations)
+
+    @property
+    def bodies(self) -> list:
+        """(end, pair index, inertia, port index or None) of each rigid body."""
+        return [(end, k, t.body, t.port) for end in ("left", "right")
+                for k, t in enumerate(self.terminations[end]) if t.body is not None]
 
     @property
     def n(self) -> int:
@@ -122,6 +149,45 @@ class PortHamiltonianPDE:
         return np.broadcast_to(np.asarray(self.L_diag[i](z), dtype=float), z.shape).copy()
 
 
+def _paper_terminations(pde) -> dict:
+    from ..spec.boundary import Port, Termination
+
+    pairs = pde.pairs
+    right, plist = [], []
+    for k, (q, _) in enumerate(pairs):
+        names = [n for n, qi in pde.ports.items() if qi == q]
+        if names:
+            right.append(Termination("effort", len(plist)))
+            plist.append(Port(names[0], pde.output_names.get(names[0], names[0]), "right",
+                              k, "effort"))
+        else:
+            right.append(Termination("effort"))
+    # the ports in the order of pde.ports
+    order = {n: i for i, n in enumerate(pde.ports)}
+    perm = sorted(range(len(plist)), key=lambda i: order[plist[i].name])
+    inv = {old: new for new, old in enumerate(perm)}
+    right = [Termination(t.given, inv[t.port]) if t.port is not None else t for t in right]
+    object.__setattr__(pde, "port_list", tuple(plist[i] for i in perm))
+    return {"left": tuple(Termination("flow") for _ in pairs), "right": tuple(right)}
+
+
+def _with_boundary(pde: PortHamiltonianPDE, model: str, boundary, comps) -> PortHamiltonianPDE:
+    """``pde`` with the resolved ``plant.boundary`` (:mod:`phsdesign.spec.boundary`):
+    its terminations, port list, and (for the paper's configuration) the legacy
+    ``ports`` map of the staggered grid."""
+    from ..spec.boundary import port_list, terminations
+
+    plist = port_list(boundary, comps)
+    terms = terminations(boundary, model, comps)
+    pairs = pde.pairs
+    ports = {p.name: pairs[p.pair][0] for p in plist}
+    outs = {p.name: p.output for p in plist}
+    if model == "general":
+        outs = {p.name: f"{p.name}_rate" for p in plist}
+    return replace(pde, ports=ports, output_names=outs, terminations=terms,
+                   port_list=tuple(replace(p, output=outs[p.name]) for p in plist))
+
+
 def _const_or_fn(value) -> ParamFn:
     if callable(value):
         return value
@@ -139,13 +205,14 @@ def _damping(damping, strain: dict, momentum: dict) -> dict:
 
 
 def timoshenko(T=3.4531e5, rho=0.0643, EI=37.0116, I_rho=2.1485e-6, domain=(0.0, 0.3),
-               ports=("force", "torque"), damping=None) -> PortHamiltonianPDE:
+               ports=("force", "torque"), damping=None, boundary=None) -> PortHamiltonianPDE:
     """Timoshenko beam of the paper's Section 4.
 
     z1 = w_zeta - phi (shear strain), z2 = rho w_t (transverse momentum),
     z3 = phi_zeta (curvature), z4 = I_rho phi_t (angular momentum);
     L = diag(T, 1/rho, EI, 1/I_rho). Clamped at zeta = a; force T z1(b) and torque
-    EI z3(b) are the inputs, the tip velocity and angular velocity the outputs.
+    EI z3(b) are the inputs, the tip velocity and angular velocity the outputs; or
+    ``boundary``, a resolved ``plant.boundary`` (:mod:`phsdesign.spec.boundary`).
     Each parameter is a number or a callable of zeta. ``damping``:
     ``{"kelvin_voigt": {"shear": tau_s, "bending": tau_b}, "viscous": {"momentum": c_w,
     "angular_momentum": c_phi}}`` (:mod:`phsdesign.plant.damping`).
@@ -155,7 +222,7 @@ def timoshenko(T=3.4531e5, rho=0.0643, EI=37.0116, I_rho=2.1485e-6, domain=(0.0,
     P0 = np.array([[0, 0, 0, -1], [0, 0, 0, 0], [0, 0, 0, 0], [1, 0, 0, 0]], float)
     all_ports = {"force": 0, "torque": 2}
     outs = {"force": "velocity", "torque": "angular_velocity"}
-    return PortHamiltonianPDE(
+    pde = PortHamiltonianPDE(
         name="timoshenko",
         variables=("shear_strain", "momentum", "curvature", "angular_momentum"),
         kinds=("strain", "momentum", "strain", "momentum"),
@@ -168,10 +235,15 @@ def timoshenko(T=3.4531e5, rho=0.0643, EI=37.0116, I_rho=2.1485e-6, domain=(0.0,
         damping=_damping(damping, {"shear": 0, "bending": 2},
                          {"momentum": 1, "angular_momentum": 3}),
     )
+    if boundary is None:
+        return pde
+    from ..spec.boundary import COMPONENTS
+
+    return _with_boundary(pde, "timoshenko", boundary, COMPONENTS["timoshenko"])
 
 
 def wave(T=1.0, rho=1.0, domain=(0.0, 1.0), ports=("force",),
-         damping=None) -> PortHamiltonianPDE:
+         damping=None, boundary=None) -> PortHamiltonianPDE:
     """Vibrating string, the paper's Example 1 (spillover).
 
     z1 = w_zeta (strain), z2 = rho w_t (momentum); P1 = [[0, 1], [1, 0]], P0 = G0 = 0,
@@ -180,7 +252,7 @@ def wave(T=1.0, rho=1.0, domain=(0.0, 1.0), ports=("force",),
     ``{"kelvin_voigt": {"strain": tau}, "viscous": {"momentum": c}}``.
     """
     fT, frho = _const_or_fn(T), _const_or_fn(rho)
-    return PortHamiltonianPDE(
+    pde = PortHamiltonianPDE(
         name="wave",
         variables=("strain", "momentum"),
         kinds=("strain", "momentum"),
@@ -192,9 +264,15 @@ def wave(T=1.0, rho=1.0, domain=(0.0, 1.0), ports=("force",),
         parameters={"T": fT, "rho": frho},
         damping=_damping(damping, {"strain": 0}, {"momentum": 1}),
     )
+    if boundary is None:
+        return pde
+    from ..spec.boundary import COMPONENTS
+
+    return _with_boundary(pde, "wave", boundary, COMPONENTS["wave"])
 
 
-def general(variables, kinds, P1, P0, G0, L, domain, ports) -> PortHamiltonianPDE:
+def general(variables, kinds, P1, P0, G0, L, domain, ports,
+            boundary=None) -> PortHamiltonianPDE:
     """A plant of the general class (Sys:Plant) from user-given matrices.
 
     ``L`` is the list of diagonal entries of L(zeta) (numbers or callables);
@@ -211,9 +289,15 @@ def general(variables, kinds, P1, P0, G0, L, domain, ports) -> PortHamiltonianPD
             raise ConfigError(f"plant.boundary.right.{pname}", "a strain variable",
                               f"{var!r} is a momentum")
         port_idx[pname] = idx[var]
-    return PortHamiltonianPDE(
+    pde = PortHamiltonianPDE(
         name="general", variables=variables, kinds=tuple(kinds),
         P1=np.asarray(P1, float), P0=np.asarray(P0, float), G0=np.asarray(G0, float),
         L_diag=tuple(_const_or_fn(v) for v in L), domain=tuple(domain),
         ports=port_idx, output_names={p: f"{p}_rate" for p in port_idx},
     )
+    if boundary is None:
+        return pde
+    from ..spec.boundary import components
+
+    return _with_boundary(pde, "general", boundary,
+                          components("general", variables, kinds, pde.P1.tolist()))

@@ -25,6 +25,7 @@ import yaml
 from ..errors import ConfigError, shorten
 from ..limits import MAX_SIZES
 from ..paths import check_path
+from .boundary import components, port_names, resolve_boundary
 from .checks import _check_keys, _number, _suggest, _type_name
 from .discretization import (  # re-exported: the family's spec (plant.discretization)
     DISCRETIZATIONS as DISCRETIZATIONS,
@@ -67,7 +68,6 @@ MODEL_DEFAULTS = {
 }
 MODEL_PORTS = {"timoshenko": ("force", "torque"), "wave": ("force",)}
 N_VARIABLES = {"timoshenko": 4, "wave": 2}
-LEFT_CHOICES = ("clamped", "fixed")
 
 DEFAULTS = {
     "name": None,
@@ -420,33 +420,12 @@ def _resolve_plant(raw):
         if isinstance(v, (int, float)):
             d["parameters"][k] = float(v)
 
-    bnd = d["boundary"]
-    if not isinstance(bnd, dict):
-        raise ConfigError("plant.boundary", "a mapping {left: ..., right: [...]}", repr(bnd))
-    _check_keys(bnd, ["left", "right"], "plant.boundary")
-    bnd = {**MODEL_DEFAULTS[model]["boundary"], **bnd}
-    if bnd["left"] not in LEFT_CHOICES:
-        raise ConfigError("plant.boundary.left", f"one of {list(LEFT_CHOICES)} "
-                          "(the scheme supports a clamped/fixed left end)", repr(bnd["left"]))
-    right = bnd["right"]
-    if isinstance(right, str):
-        right = [right]
-    if not isinstance(right, list) or not right:
-        raise ConfigError("plant.boundary.right", "a non-empty list of actuated ports",
-                          repr(right))
-    valid_ports = MODEL_PORTS.get(model) or tuple(d.get("ports", ()))
-    if model == "general":
-        valid_ports = tuple(v for v, k in zip(d["variables"], d["kinds"], strict=True)
-                            if k == "strain")
-    for p in right:
-        if p not in valid_ports:
-            raise ConfigError("plant.boundary.right", f"ports from {list(valid_ports)}",
-                              repr(p), hint=_suggest(p, valid_ports))
-    if len(set(right)) != len(right):
-        raise ConfigError("plant.boundary.right", "distinct ports", repr(right))
-    d["boundary"] = {"left": bnd["left"], "right": list(right)}
+    d["boundary"] = resolve_boundary(d["boundary"], model, plant_components(d),
+                                     MODEL_DEFAULTS[model]["boundary"])
     d["damping"] = _resolve_damping(raw.get("damping"), model, zs)
     d["discretization"] = resolve_discretization(raw.get("discretization"))
+    if d["discretization"]["method"] == "staggered":
+        check_staggered_boundary(d)
 
     nv = n_variables(d)
     nc = d["n_c"]
@@ -662,7 +641,7 @@ def _resolve_simulate(raw, plant):
     if dt > t_end:
         raise ConfigError("simulate.dt", f"a step <= t_end = {t_end}", repr(dt))
     d["t_end"], d["dt"] = t_end, dt
-    ports = plant["boundary"]["right"]
+    ports = plant_ports(plant)
     init_keys = ["tip_force", "tip_torque"]
     if not isinstance(d["extra_initial"], list):
         raise ConfigError("simulate.extra_initial", "a list of initial conditions",
@@ -676,6 +655,29 @@ def _resolve_simulate(raw, plant):
             _check_keys(it, init_keys, where)
             for k, v in it.items():
                 _number(v, f"{where}.{k}")
+    # a static equilibrium under tip loads exists only for a model with a displacement
+    # and its left end held (clamped/fixed; bodies at the right rest in statics): other
+    # plants start at rest, and a nonzero tip load on them is an error
+    from .boundary import terminations
+
+    held = plant["model"] in MODEL_PORTS and all(
+        t.given == "flow" and t.port is None and t.body is None
+        for t in terminations(plant["boundary"], plant["model"],
+                              plant_components(plant))["left"])
+    if not held:
+        rest = dict.fromkeys(init_keys, 0.0)
+        d["initial"] = {**rest, **(raw.get("initial") or {})}
+        why = (f"model {plant['model']!r} has no tip load" if plant["model"] not in
+               MODEL_PORTS else f"left end {plant['boundary']['left']!r} is not held")
+        for where, it in (("simulate.initial", d["initial"]),
+                          *((f"simulate.extra_initial[{i}]", e)
+                            for i, e in enumerate(d["extra_initial"]))):
+            for k, v in it.items():
+                if float(v) != 0:
+                    raise ConfigError(f"{where}.{k}", "0, rest (a static equilibrium "
+                                      "under a tip load needs a held, clamped or fixed, "
+                                      f"left end; the {why})", repr(v))
+        d["initial"] = {k: float(v) for k, v in d["initial"].items()}
     refs = d["reference"]
     if "reference" not in raw:
         # the packaged default steps port 'force'; a plant whose ports have other names
@@ -721,18 +723,49 @@ def build_pde(plant: dict):
 
     fns = {k: parameter_function(v, f"plant.parameters.{k}")
            for k, v in plant["parameters"].items()}
-    ports = plant["boundary"]["right"]
     damping = {kind: {k: parameter_function(v, f"plant.damping.{kind}.{k}")
                       for k, v in sect.items()}
                for kind, sect in (plant.get("damping") or {}).items()}
+    bnd = plant["boundary"]
     if plant["model"] == "timoshenko":
-        return models.timoshenko(domain=plant["domain"], ports=ports, damping=damping, **fns)
+        return models.timoshenko(domain=plant["domain"], damping=damping, boundary=bnd,
+                                 **fns)
     if plant["model"] == "wave":
-        return models.wave(domain=plant["domain"], ports=ports, damping=damping, **fns)
+        return models.wave(domain=plant["domain"], damping=damping, boundary=bnd, **fns)
     return models.general(
         plant["variables"], plant["kinds"], plant["P1"], plant["P0"], plant["G0"],
         [fns[f"L{i + 1}"] for i in range(len(plant["variables"]))], plant["domain"],
-        {p: p for p in ports})
+        {}, boundary=bnd)
+
+
+def check_staggered_boundary(plant: dict) -> None:
+    """The staggered grid represents the paper's boundary only (held at the left end,
+    free or force-driven at the right, no bodies): otherwise a ConfigError naming the
+    end and the discretizations that can."""
+    from .boundary import terminations
+
+    terms = terminations(plant["boundary"], plant["model"], plant_components(plant))
+    left_ok = all(t.given == "flow" and t.port is None and t.body is None
+                  for t in terms["left"])
+    end = "left" if not left_ok else "right"
+    if left_ok and all(t.given == "effort" and t.body is None for t in terms["right"]):
+        return
+    want = "held (clamped, fixed)" if end == "left" else "free or force-driven, no body"
+    raise ConfigError(f"plant.boundary.{end}", f"{want} on the staggered grid (the "
+                      "paper's scheme); other ends need plant.discretization fem or "
+                      "spectral", shorten(repr(plant["boundary"][end]), 80))
+
+
+def plant_components(plant: dict) -> tuple:
+    """Per conjugate pair (effort name, flow name, body key) of a (partly) resolved
+    ``plant`` section (:func:`phsdesign.spec.boundary.components`)."""
+    return components(plant["model"], plant.get("variables", ()), plant.get("kinds", ()),
+                      plant.get("P1"))
+
+
+def plant_ports(plant: dict) -> list:
+    """The input names of a resolved ``plant`` section, in order (left end first)."""
+    return port_names(plant["boundary"], plant_components(plant))
 
 
 def build_plant(cfg: dict, n_c: int | None = None, sparse: bool = False):
