@@ -176,8 +176,8 @@ def resolve_end(value, end: str, model: str, comps) -> object:
                               repr(p), hint=_suggest(p, valid) if isinstance(p, str) else None)
         pair = next(i for i, c in enumerate(comps) if p in c[:2])
         if pair in seen:
-            raise ConfigError(key if listform else f"{key}.ports", "one port per component (a force or a "
-                              "velocity, not both)", repr(ports))
+            raise ConfigError(key if listform else f"{key}.ports", "one port per "
+                              "component (a force or a velocity, not both)", repr(ports))
         seen.add(pair)
     if ports:
         out["ports"] = list(ports)
