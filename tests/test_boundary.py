@@ -253,3 +253,19 @@ def test_example_configs_design_and_ports(tmp_path):
     for name, ports in want.items():
         cfg = config_mod.load_config(f"configs/{name}.yaml")
         assert tuple(config_mod.plant_ports(cfg["plant"])) == ports
+
+
+def test_robust_perturbs_the_bodies_mass_and_inertia():
+    """robust draws a factor for each body's mass and inertia (whatever the profile),
+    and the sample's plant carries the scaled body."""
+    from phsdesign.analysis import robust as R
+
+    cfg = config_mod.load_config("configs/beam_tip_body.yaml")
+    assert R.parameter_names(cfg)[-2:] == ["right.body.mass", "right.body.inertia"]
+    for profile in ("constant", "smooth"):
+        spec = R.RobustSpec(samples=3, spread=0.3, profile=profile)
+        s = R.draw(cfg, spec, 1)
+        f = s["factors"]["right.body.mass"]
+        assert 1 / 1.3 <= f <= 1.3 and f != 1.0
+        pde = config_mod.build_pde(R.sample_config(cfg, s)["plant"])
+        assert pde.bodies[0][2] == pytest.approx(0.05 * f, rel=1e-15)

@@ -92,9 +92,25 @@ def parse_damping(text: str | None) -> tuple | None:
 def parameter_names(cfg: dict) -> list[str]:
     """The physical parameters a sample perturbs."""
     p = cfg["plant"]
+    return field_parameters(cfg) + [f"{end}.body.{k}" for end, k, _ in body_parameters(cfg)]
+
+
+def field_parameters(cfg: dict) -> list[str]:
+    """The coefficients of the PDE a sample perturbs (beam: T, rho, EI, I_rho)."""
+    p = cfg["plant"]
     if p["model"] == "general":
         return [f"L{i + 1}" for i in range(len(p["L"]))]
     return list(p["parameters"])
+
+
+def body_parameters(cfg: dict) -> list[tuple[str, str, float]]:
+    """(end, key, value) of each rigid body's mass and inertia (plant.boundary)."""
+    out = []
+    for end in ("left", "right"):
+        spec = cfg["plant"]["boundary"][end]
+        if isinstance(spec, dict):
+            out += [(end, k, float(v)) for k, v in (spec.get("body") or {}).items()]
+    return out
 
 
 def _scaled(value, factor_expr: str) -> str:
@@ -109,7 +125,7 @@ def draw(cfg: dict, spec: RobustSpec, i: int) -> dict:
     lg = float(np.log1p(spec.spread))
     p = cfg["plant"]
     a, b = p["domain"]
-    names = parameter_names(cfg)
+    names = field_parameters(cfg)
     values = list(p["L"]) if p["model"] == "general" else [p["parameters"][k] for k in names]
     out = {"sample": int(i), "factors": {}, "coefficients": {}, "taus": {}, "overrides": []}
     new = []
@@ -141,6 +157,11 @@ def draw(cfg: dict, spec: RobustSpec, i: int) -> dict:
     else:
         for name, v in zip(names, new, strict=True):
             out["overrides"].append((["plant", "parameters", name], v))
+    for end, key, v in body_parameters(cfg):
+        # a rigid body's mass and inertia: one factor each, whatever the profile
+        f = float(np.exp(rng.uniform(-lg, lg))) if lg > 0 else 1.0
+        out["factors"][f"{end}.body.{key}"] = f
+        out["overrides"].append((["plant", "boundary", end, "body", key], v * f))
     if spec.damping is not None:
         keys = config_mod.DAMPING_KEYS.get(p["model"], {}).get("kelvin_voigt", ())
         if not keys:

@@ -185,14 +185,16 @@ def run_robust(source, spec: R.RobustSpec, out, baseline=None, config=None, over
 def csv_text(res: RobustResult) -> str:
     names = R.parameter_names(res.config)
     smooth = res.spec.profile == "smooth"
+    # smooth profiles perturb the fields' coefficients; rigid bodies get a factor
+    fields = R.field_parameters(res.config) if smooth else []
+    factors = [nm for nm in names if nm not in fields]
     cols = ["controller", "sample"]
     if smooth:
         K = R.SMOOTH_MODES
-        for nm in names:
+        for nm in fields:
             cols += [f"coef_{nm}_a{k}" for k in range(K + 1)]
             cols += [f"coef_{nm}_b{k}" for k in range(1, K + 1)] + [f"coef_{nm}_u"]
-    else:
-        cols += [f"factor_{nm}" for nm in names]
+    cols += [f"factor_{nm}" for nm in factors]
     taus = sorted({k for s in res.samples for k in s["taus"]})
     cols += [f"tau_{k}" for k in taus]
     discrete = any(r.get("domain") == "discrete" for r in res.rows)
@@ -210,13 +212,11 @@ def csv_text(res: RobustResult) -> str:
     for r in res.rows:
         s = by[r["sample"]]
         vals = [r["controller"], r["sample"]]
-        if smooth:
-            for nm in names:
-                c = s["coefficients"][nm]
-                vals += [f"{v:.6g}" for v in c["a"]] + [f"{v:.6g}" for v in c["b"]]
-                vals += [f"{c['u']:.6g}"]
-        else:
-            vals += [f"{s['factors'][nm]:.8g}" for nm in names]
+        for nm in fields:
+            c = s["coefficients"][nm]
+            vals += [f"{v:.6g}" for v in c["a"]] + [f"{v:.6g}" for v in c["b"]]
+            vals += [f"{c['u']:.6g}"]
+        vals += [f"{s['factors'][nm]:.8g}" for nm in factors]
         vals += [f"{s['taus'][k]:.6g}" for k in taus]
         vals += [f"{r['abscissa']:.6g}", f"{r['noise_floor']:.3g}"]
         if discrete:
