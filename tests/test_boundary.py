@@ -269,3 +269,19 @@ def test_robust_perturbs_the_bodies_mass_and_inertia():
         assert 1 / 1.3 <= f <= 1.3 and f != 1.0
         pde = config_mod.build_pde(R.sample_config(cfg, s)["plant"])
         assert pde.bodies[0][2] == pytest.approx(0.05 * f, rel=1e-15)
+
+
+def test_verify_reports_the_plants_own_size(tmp_path):
+    """A tip-body plant at n_c = 80 has 84 states: verify at the design's n_c is "the
+    design size", and the summary says both numbers."""
+    from phsdesign.analysis.verify import verify
+    from phsdesign.synthesis.pipeline import design
+
+    cfg = config_mod.load_config("configs/beam_tip_body.yaml", ["plant.n_c=40"])
+    d = design(cfg)
+    assert d.plant.n == 44          # strains N + 1 each (two flow ends), two bodies
+    same = verify(d, 40)
+    assert same.n == 44 and same.n_c == 40 and same.refinement == "same"
+    assert same.summary()["plant_n"] == 44 and same.stable
+    finer = verify(d, 48)
+    assert finer.n == 52 and finer.refinement == "finer"

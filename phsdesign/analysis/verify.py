@@ -351,6 +351,13 @@ class VerifyResult:
     #: ``verify --exact``: the closed-loop poles of the PDE itself
     #: (:func:`phsdesign.analysis.exact.pde_loop_summary`)
     exact: dict | None = None
+    #: The refined plant's state dimension: n_c, or a few states more or fewer with
+    #: other boundaries (rigid bodies, Casimirs of held ends; spec.boundary)
+    plant_n: int | None = None
+
+    @property
+    def n(self) -> int:
+        return self.n_c if self.plant_n is None else self.plant_n
 
     @property
     def stable(self) -> bool:
@@ -371,11 +378,11 @@ class VerifyResult:
         """The plant size against the design model's (or the config's plant.n_c)."""
         ref = self.design_n_c if self.design_n_c is not None else \
             self.config["plant"]["n_c"]
-        return ("finer" if self.n_c > ref else "same" if self.n_c == ref else "coarser")
+        return ("finer" if self.n > ref else "same" if self.n == ref else "coarser")
 
     def arrays(self) -> dict:
         """The verify_nc<N>.npz contract."""
-        out = {"n_c": np.int64(self.n_c),
+        out = {"n_c": np.int64(self.n_c), "plant_n": np.int64(self.n),
                "design_n_c": np.int64(-1 if self.design_n_c is None else self.design_n_c),
                "controller_order": np.int64(self.controller_order),
                "eig_plant": self.eig_plant}
@@ -400,7 +407,7 @@ class VerifyResult:
             "controller_source": None if self.source is None else str(self.source),
             "controller": self.controller,
             "design_n_c": self.design_n_c, "controller_order": self.controller_order,
-            "n_c": self.n_c, "refinement": self.refinement,
+            "n_c": self.n_c, "plant_n": self.n, "refinement": self.refinement,
             "stable": self.stable, "verdict": self.verdict, "exit_status": self.exit_status,
             "max_real": s["max_real"], "spectral_radius": s["spectral_radius"],
             "noise_floor": s["noise_floor"],
@@ -625,7 +632,7 @@ def verify(source, n_c: int, baseline=None, method: str = "auto", band: tuple | 
                         eig_plant=eig_plant, loop=loop, passivity=pas, baseline=bl,
                         baseline_passivity=bpas, baseline_info=info,
                         controller=ctrl.summary(), config=cfg, folder=src.folder,
-                        timings=t, low_band=low, exact=ex)
+                        timings=t, low_band=low, exact=ex, plant_n=Ph.n)
 
 
 def check_exact_band(value) -> float:

@@ -58,9 +58,10 @@ def _verify_lines(r):
     else:
         where = (f"{r.refinement} than the design size {r.design_n_c}, controller order "
                  f"{r.controller_order}")
-    out = [f"n = {r.n_c} ({where}): {r.verdict}"]
+    size = f"n = {r.n}" + (f" (n_c = {r.n_c})" if r.n != r.n_c else "")
+    out = [f"{size} ({where}): {r.verdict}"]
     if r.refinement == "coarser" and r.design_n_c is not None:
-        out.append(f"  note: n = {r.n_c} is coarser than the design model: a consistency "
+        out.append(f"  note: n = {r.n} is coarser than the design model: a consistency "
                    "check of the certificate, not a refinement")
     sp = s.spectrum
     where = "" if sp.method == "dense" else (f" in band Im <= {sp.band[1]:.3g} rad/s "
