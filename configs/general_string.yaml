@@ -19,4 +19,6 @@ design:
   R_c: auto
 verify: {n_c: 120}
 simulate:
+  t_end: 20.0
+  dt: 1.0e-3
   reference: [{time: 10.0, port: q, value: 1.0}]

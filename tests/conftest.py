@@ -70,3 +70,22 @@ def one_line(result, status, *fragments):
         assert f in lines[0], lines[0]
     assert len(lines[0]) <= 1000
     return lines[0]
+
+
+#: States a shipped config's plant has beyond plant.n_c (README, "Boundaries"): a pair
+#: whose H1 variable has no essential end has N + 1 functions, a rigid body one state.
+#: Derived by hand from each config's boundary, not from the code.
+EXTRA_STATES = {
+    "beam_tip_body": 4,     # both pairs flow-natural (clamped, body): +1 each; 2 bodies
+    "beam_both_ends": 2,    # both pairs effort-natural, nothing held: +1 each
+    "beam_hub": 1,          # w held at the hub (0), rotation free at the tip (0); 1 body
+    "wave_free": 1,         # free-free string: +1
+    "transmission_line": 1,  # V = 0 at 0 and V driven at 1: effort-natural, +1
+}
+
+
+def plant_states(path, cfg) -> int:
+    """The state dimension of a shipped config's design model."""
+    from pathlib import Path
+
+    return cfg["plant"]["n_c"] + EXTRA_STATES.get(Path(path).stem, 0)

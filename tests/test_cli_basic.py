@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import yaml
-from conftest import CONFIGS, ROOT
+from conftest import CONFIGS, ROOT, plant_states
 
 import phsdesign
 from phsdesign.cli import app
@@ -98,7 +98,7 @@ def test_discretize_beam_writes_plant_npz(runner, tmp_path):
 def test_discretize_every_shipped_config(runner, tmp_path, path):
     result = runner.invoke(app, ["discretize", str(path), "--out", str(tmp_path)])
     assert result.exit_code == 0, result.output
-    n_c = config.load_config(path)["plant"]["n_c"]
+    n_c = plant_states(path, config.load_config(path))
     assert f"n_c = {n_c}" in result.stdout
     with np.load(tmp_path / "plant.npz", allow_pickle=False) as d:
         assert d["J"].shape == (n_c, n_c)

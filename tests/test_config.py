@@ -12,7 +12,7 @@ import sys
 import numpy as np
 import pytest
 import yaml
-from conftest import CONFIGS, write_config
+from conftest import CONFIGS, plant_states, write_config
 
 from phsdesign.cli import app
 from phsdesign.errors import ConfigError
@@ -304,7 +304,7 @@ def test_shipped_config_loads(path):
     cfg = config.load_config(path)
     assert set(cfg) == {"name", "plant", "design", "verify", "simulate"}
     P = config.build_plant(cfg)
-    assert P.n == cfg["plant"]["n_c"]
+    assert P.n == plant_states(path, cfg)
     again = config.resolve(config.safe_load(config.dump_yaml(cfg)))
     assert again == cfg
     assert config.config_hash(again) == config.config_hash(cfg)

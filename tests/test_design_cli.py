@@ -16,6 +16,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import scipy.io
+from conftest import plant_states
 from PIL import Image
 from typer.testing import CliRunner
 
@@ -68,7 +69,7 @@ def test_shipped_config_outputs(config, tmp_path):
         assert k in z, k
     assert any(k.startswith("grid_") for k in z)
     n, m = z["B"].shape
-    assert n == cfg["plant"]["n_c"]
+    assert n == plant_states(config, cfg)
     for k in ("J", "R", "Q", "A", "Qc", "Jc", "Rc", "Ac"):
         assert z[k].shape == (n, n), k
     assert z["K"].shape == (m, n) and z["L"].shape == (n, m) and z["Bc"].shape == (n, m)

@@ -78,7 +78,7 @@ def plant_band(plant: PHSystem) -> tuple[float, float]:
 def reference(full: Controller, plant: PHSystem, scen: Scenario, config: dict) -> Reference:
     """Simulate the full controller once and evaluate its frequency response."""
     t0 = time.perf_counter()
-    s = simulate(full, scen, plant=plant)
+    s = simulate(full, scen, plant=plant, energy_balance=False)
     band = plant_band(plant)
     freq = np.geomspace(band[0], band[1], HINF_POINTS)
     G = FrequencyResponse(full.Ac, full.By, full.Cc, full.Dc, 1j * freq[::200])(1j * freq)
@@ -116,7 +116,7 @@ def evaluate(ref: Reference, c: Controller, method: str) -> dict:
             w = np.full_like(ref.w_tip, np.nan)
             dev = float("inf")
         else:
-            s = simulate(c, ref.scenario, plant=ref.plant)
+            s = simulate(c, ref.scenario, plant=ref.plant, energy_balance=False)
             w = s.plant.w_tip[0]
             dev = float(np.abs(w - ref.w_tip).max() / ref.peak) if np.all(np.isfinite(w)) \
                 else float("inf")

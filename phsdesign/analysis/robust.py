@@ -228,7 +228,7 @@ def _simulate(cfg, plant, ctrl: Controller, model) -> dict:
     scen = scenario(cfg, plant_n_c=plant.n)
     if model is not None and model.n != ctrl.n:
         model = None
-    s = simulate(ctrl, scen, plant=plant, design_model=model)
+    s = simulate(ctrl, scen, plant=plant, design_model=model, energy_balance=False)
     w = s.plant.w_tip[0]
     st = settling_time(s.t, w, s.plant.w_tip_steady, s.step_time)
     k = max(1, len(w) // TIP_POINTS)

@@ -1,4 +1,5 @@
-"""Closed-loop simulation of the paper's scenarios (Section 4.3) by exact discretization.
+"""Closed-loop simulation of the paper's scenarios (Section 4.3), for any plant, by exact
+discretization.
 
 Any controller (:class:`~phsdesign.controller.Controller`) closes the loop of
 :mod:`phsdesign.analysis.loop` around a plant x' = A_h x + B_h u, y = C_h x. For the
@@ -36,7 +37,30 @@ the paper's beam, moving the 100 N step by one 1e-5 s sample changes w(b, t) by 
 
 Initial state: each plant at the static equilibrium under the tip loads of
 ``simulate.initial`` (and ``extra_initial``), generated from the physics by
-:func:`phsdesign.plant.reconstruct.static_tip_load`; the observer at x_hat = 0.
+:func:`phsdesign.plant.reconstruct.static_tip_load`; the observer at x_hat = 0. That
+equilibrium exists only with the left end held (clamped/fixed); every other plant (a
+free or driven left end, the general class) starts at rest, the config's default
+there (:func:`phsdesign.spec.config.resolve`).
+
+Any plant. Every loop records its port signals, u(t_k) and y(t_k) = C_h x(t_k) per
+port (``plant.input_names``, ``plant.output_names``), the energy H = x^T Q x / 2, the
+supplied work int_0^t y^T u and the dissipation int_0^t x^T Q R Q x, and the residual
+of the energy balance H(t) - H(0) - int y^T u + int x^T Q R Q x. The integrals are
+exact too: over one step, z = [x; x_c; r] follows z' = F z (the sampled-data loop:
+z = [x; u], u held), so int y^T u = z_k^T G z_k with G = int_0^dt e^(F^T s) M e^(F s)
+ds (:func:`step_gramians`), one more quadratic form per sample (primary initial
+condition). The residual is then round-off, at any dt: it checks the port-Hamiltonian
+structure of the plant (A = (J - R) Q, C = B^T Q), not a quadrature.
+
+Displacement (timoshenko, wave: the tip, the field, settling, the observer error of w)
+comes from the strains (:mod:`phsdesign.plant.reconstruct`), relative to the left end.
+A left end that is not held moves: its displacement w(a, t) (and rotation phi(a, t))
+are the time integrals of its velocities, which are linear in the state and the
+input (:func:`phsdesign.plant.reconstruct.left_motion`). The loop's state is grown
+by them, rho' = V [x; x_c] + V_r r, and the grown system is sampled like the rest, so
+that w(a, t_k) is exact (not a trapezoidal sum of sampled velocities, which would add
+an O(dt^2) drift and need every sample); the same for the observer's estimate from
+x_hat. With the left end held nothing is grown and the numbers are the paper's.
 
 The recursion is evaluated "parallel in time": the horizon is cut into chunks of p
 steps (aligned with the reference switches), the chunk start states follow from a
@@ -57,6 +81,7 @@ from dataclasses import dataclass, field
 from typing import NamedTuple
 
 import numpy as np
+import scipy.linalg as sla
 
 from ..controller import Controller
 from ..errors import ConfigError
@@ -175,7 +200,7 @@ def scenario(cfg: dict, *, t_end: float | None = None, dt: float | None = None,
         switches of one port at the same time, bad plant_n_c.
     """
     s = cfg["simulate"]
-    ports = cfg["plant"]["boundary"]["right"]
+    ports = config_mod.plant_ports(cfg["plant"])
     refs = [(float(r["time"]), r["port"], float(r["value"]), i)
             for i, r in enumerate(s["reference"])]
     label = "paper"
@@ -375,47 +400,108 @@ def propagate(Phi: np.ndarray, Gamma: np.ndarray, x0: np.ndarray, pieces, output
 class LoopSignals:
     """Sampled signals of one closed loop (the controller on one plant).
 
-    Arrays have one row per initial condition (primary first) unless noted.
+    Arrays have one row per initial condition (primary first) unless noted; the port
+    signals and the energy balance are for the primary initial condition.
 
     Attributes
     ----------
     plant_n : int
         State dimension of the plant of this loop.
-    w_tip : ndarray (n_ic, n_t)
-        Tip displacement w(b, t) = c_h x [m], c_h the tip operator of this plant.
-    w_tip_hat : ndarray (n_ic, n_t) or None
-        Its estimate w_hat(b, t) = c x_hat, c the tip operator of the design model whose
-        state the observer estimates; None for a controller without one.
     energy : ndarray (n_ic, n_t)
-        1/2 x^T Q_h x [J].
+        H = 1/2 x^T Q_h x [J].
     energy_hat : ndarray (n_ic, n_t) or None
-        1/2 x_hat^T Q x_hat (Q of the design model) [J]; None as ``w_tip_hat``.
+        1/2 x_hat^T Q x_hat (Q of the design model) [J]; None for a controller without a
+        design model.
     error_norm : ndarray (n_ic, n_t) or None
         ||x - x_hat||_2, only when the plant is the design model.
-    w_field : ndarray (n_t, n_z)
+    inputs, outputs : tuple of str
+        The plant's port names (``plant.input_names``) and their collocated outputs
+        (``plant.output_names``).
+    u, y : ndarray (n_t, m)
+        Plant inputs u(t_k) (the value held from t_k on: the sampled-data loop's held
+        input, or the continuous loop's u just after a switch of r) and outputs
+        y(t_k) = C_h x(t_k), one column per port.
+    supplied, dissipated : ndarray (n_t,) or None
+        int_0^t y^T u dt and int_0^t x^T Q R Q x dt [J], each step's integral exact
+        (:func:`step_gramians`); None when the balance was not asked for.
+    w_tip : ndarray (n_ic, n_t) or None
+        Tip displacement w(b, t) [m]; None for a model without a displacement (the
+        general class).
+    w_tip_hat : ndarray (n_ic, n_t) or None
+        Its estimate from x_hat (with the design model's tip operator); None for a
+        controller without a design model, or without a displacement.
+    w_field : ndarray (n_t, n_z) or None
         w(zeta, t) at ``zeta`` (primary initial condition) [m].
-    zeta : ndarray (n_z,)
+    zeta : ndarray (n_z,) or None
     x_steady : ndarray
         Steady state [x; x_c] for the final reference.
-    w_tip_steady : float
-        c_h x of that steady state.
+    w_tip_steady : float or None
+        w(b) at that steady state (nan: none, e.g. a drifting free end).
+    left_motion : tuple of str
+        The rigid coordinates of a left end that is not held (``"w"``, ``"phi"``),
+        integrated exactly with the loop (:func:`phsdesign.plant.reconstruct.left_motion`).
     """
 
     plant_n: int
-    w_tip: np.ndarray
-    w_tip_hat: np.ndarray | None
     energy: np.ndarray
-    energy_hat: np.ndarray | None
-    error_norm: np.ndarray | None
-    w_field: np.ndarray
-    zeta: np.ndarray
     x_steady: np.ndarray
-    w_tip_steady: float
+    inputs: tuple = ()
+    outputs: tuple = ()
+    u: np.ndarray | None = None
+    y: np.ndarray | None = None
+    supplied: np.ndarray | None = None
+    dissipated: np.ndarray | None = None
+    energy_hat: np.ndarray | None = None
+    error_norm: np.ndarray | None = None
+    w_tip: np.ndarray | None = None
+    w_tip_hat: np.ndarray | None = None
+    w_field: np.ndarray | None = None
+    zeta: np.ndarray | None = None
+    w_tip_steady: float | None = None
+    left_motion: tuple = ()
+
+    @property
+    def displacement(self) -> bool:
+        """The model defines a displacement (timoshenko, wave)."""
+        return self.w_tip is not None
 
     @property
     def observer_error(self) -> np.ndarray | None:
         """w(b, t) - w_hat(b, t)."""
         return None if self.w_tip_hat is None else self.w_tip - self.w_tip_hat
+
+    @property
+    def balance_residual(self) -> np.ndarray | None:
+        """H(t) - H(0) - int y^T u dt + int x^T Q R Q x dt (primary initial condition):
+        zero for a port-Hamiltonian plant, to round-off here."""
+        if self.supplied is None:
+            return None
+        H = self.energy[0]
+        return H - H[0] - self.supplied + self.dissipated
+
+    def balance_summary(self) -> dict:
+        """Port and energy figures of the summary."""
+        d = {"inputs": list(self.inputs), "outputs": list(self.outputs),
+             "energy_initial": float(self.energy[0, 0]),
+             "energy_end": float(self.energy[0, -1])}
+        if self.u is not None:
+            d["ports"] = {
+                name: {"output": out, "input_end": float(self.u[-1, i]),
+                       "output_end": float(self.y[-1, i]),
+                       "input_peak": float(np.abs(self.u[:, i]).max()),
+                       "output_peak": float(np.abs(self.y[:, i]).max())}
+                for i, (name, out) in enumerate(zip(self.inputs, self.outputs,
+                                                    strict=True))}
+        res = self.balance_residual
+        if res is not None:
+            scale = max(float(np.abs(self.energy[0]).max()),
+                        float(np.abs(self.supplied).max()),
+                        float(np.abs(self.dissipated).max()), 1e-300)
+            d.update({"supplied_work_end": float(self.supplied[-1]),
+                      "dissipated_energy_end": float(self.dissipated[-1]),
+                      "energy_balance_residual_max": float(np.abs(res).max()),
+                      "energy_balance_residual_relative": float(np.abs(res).max() / scale)})
+        return d
 
 
 @dataclass(frozen=True)
@@ -440,13 +526,21 @@ class Simulation:
 
     @property
     def observer(self) -> bool:
-        """The controller's state estimates a design model (w_hat, energy_hat exist)."""
-        return self.plant.w_tip_hat is not None
+        """The controller's state estimates a design model (energy_hat exists; w_hat
+        where the model has a displacement)."""
+        return self.plant.energy_hat is not None
+
+    @property
+    def displacement(self) -> bool:
+        """The plant defines a displacement (timoshenko, wave)."""
+        return self.plant.displacement
 
     @property
     def approximation_error(self) -> np.ndarray | None:
         """e(b, t) = w^Po(b, t) - w^P(b, t) (figure RealVsDiscretized), (n_ic, n_t)."""
-        return None if self.model is None else self.plant.w_tip - self.model.w_tip
+        if self.model is None or not self.displacement:
+            return None
+        return self.plant.w_tip - self.model.w_tip
 
     @property
     def step_time(self) -> float:
@@ -458,34 +552,58 @@ class Simulation:
         """The ``simulation_nc<N>.npz`` contract (primary initial condition, 1-D in t),
         plus ``*_family`` arrays (n_ic, n_t) over all initial conditions. The keys of
         the observer estimate and of the design-model loop exist only when the
-        controller has them."""
+        controller has them, the displacement keys only for a model with a
+        displacement. Port signals (``u``, ``y``: (n_t, m), columns ``input_names``,
+        ``output_names``) and the energy balance (``supplied_work``,
+        ``dissipated_energy``, ``energy_balance_residual``) are written for every plant,
+        with ``_design_model`` twins for the loop on the design model."""
         p, m = self.plant, self.model
-        out = {
-            "t": self.t, "r": self.r, "ports": np.array(self.ports),
-            "w_tip": p.w_tip[0], "energy": p.energy[0],
-            "w_field": p.w_field, "zeta": p.zeta,
-            "w_tip_steady": np.float64(p.w_tip_steady),
+        out = {"t": self.t, "r": self.r, "ports": np.array(self.ports)}
+        if p.displacement:
+            out.update({"w_tip": p.w_tip[0]})
+        out["energy"] = p.energy[0]
+        if p.displacement:
+            out.update({"w_field": p.w_field, "zeta": p.zeta,
+                        "w_tip_steady": np.float64(p.w_tip_steady)})
+        out.update({
             "initial_tip_force": np.array([f for f, _ in self.scenario.initial]),
             "initial_tip_torque": np.array([tq for _, tq in self.scenario.initial]),
             "energy_family": p.energy,
             "plant_n_c": np.int64(p.plant_n),
             "design_n_c": np.int64(-1 if self.design_n_c is None else self.design_n_c),
             "dt": np.float64(self.scenario.dt),
-        }
+        })
         if self.observer:
-            out.update({"w_tip_hat": p.w_tip_hat[0], "observer_error": p.observer_error[0],
-                        "energy_hat": p.energy_hat[0], "energy_hat_family": p.energy_hat})
+            if p.w_tip_hat is not None:
+                out.update({"w_tip_hat": p.w_tip_hat[0],
+                            "observer_error": p.observer_error[0]})
+            out.update({"energy_hat": p.energy_hat[0], "energy_hat_family": p.energy_hat})
         if m is not None:
+            if m.displacement:
+                out["w_tip_design_model"] = m.w_tip[0]
+                if m.w_tip_hat is not None:
+                    out.update({"w_tip_hat_design_model": m.w_tip_hat[0],
+                                "observer_error_design_model": m.observer_error[0]})
+                out["approximation_error"] = self.approximation_error[0]
             out.update({
-                "w_tip_design_model": m.w_tip[0], "w_tip_hat_design_model": m.w_tip_hat[0],
-                "observer_error_design_model": m.observer_error[0],
-                "approximation_error": self.approximation_error[0],
                 "energy_design_model": m.energy[0], "energy_hat_design_model": m.energy_hat[0],
-                "error_norm": m.error_norm[0],
-                "w_tip_steady_design_model": np.float64(m.w_tip_steady),
+                "error_norm": m.error_norm[0]})
+            if m.displacement:
+                out["w_tip_steady_design_model"] = np.float64(m.w_tip_steady)
+            out.update({
                 "energy_design_model_family": m.energy,
                 "energy_hat_design_model_family": m.energy_hat,
                 "error_norm_family": m.error_norm})
+        for lr, tail in ((p, ""), (m, "_design_model")):
+            if lr is None or lr.u is None:
+                continue
+            out.update({f"input_names{tail}": np.array(lr.inputs),
+                        f"output_names{tail}": np.array(lr.outputs),
+                        f"u{tail}": lr.u, f"y{tail}": lr.y})
+            if lr.supplied is not None:
+                out.update({f"supplied_work{tail}": lr.supplied,
+                            f"dissipated_energy{tail}": lr.dissipated,
+                            f"energy_balance_residual{tail}": lr.balance_residual})
         return out
 
     def summary(self) -> dict:
@@ -493,30 +611,35 @@ class Simulation:
         t_s = self.step_time
 
         def loop(lr: LoopSignals) -> dict:
-            st = settling_time(self.t, lr.w_tip[0], lr.w_tip_steady, t_s)
-            d = {"plant_n_c": lr.plant_n,
-                 "final_tip_displacement": float(lr.w_tip[0, -1]),
-                 "steady_state_tip_displacement": lr.w_tip_steady,
-                 "settling_time_2pct": st,
-                 "settled": st is not None,
-                 "energy_end": float(lr.energy[0, -1])}
+            d = {"plant_n_c": lr.plant_n}
+            if lr.displacement:
+                st = settling_time(self.t, lr.w_tip[0], lr.w_tip_steady, t_s)
+                d.update({"final_tip_displacement": float(lr.w_tip[0, -1]),
+                          "steady_state_tip_displacement": lr.w_tip_steady,
+                          "settling_time_2pct": st,
+                          "settled": st is not None})
+            d.update(lr.balance_summary())
+            if lr.left_motion:
+                d["left_end_motion"] = list(lr.left_motion)
             if lr.w_tip_hat is not None:
                 d.update({"peak_observer_error": float(np.abs(lr.observer_error[0]).max()),
-                          "final_observer_error": float(lr.observer_error[0, -1]),
-                          "energy_hat_end": float(lr.energy_hat[0, -1])})
+                          "final_observer_error": float(lr.observer_error[0, -1])})
+            if lr.energy_hat is not None:
+                d["energy_hat_end"] = float(lr.energy_hat[0, -1])
             if lr.error_norm is not None:
                 d["error_norm_initial"] = float(lr.error_norm[0, 0])
                 d["error_norm_end"] = float(lr.error_norm[0, -1])
             return d
 
+        ae = self.approximation_error
         out = {"name": self.name, "design_n_c": self.design_n_c,
                "controller": dict(self.controller),
                "scenario": self.scenario.summary(), "step_time": t_s,
                "settling_band": SETTLING_BAND,
                "plant": loop(self.plant),
                "design_model": None if self.model is None else loop(self.model),
-               "max_approximation_error": None if self.model is None else
-               float(np.abs(self.approximation_error[0]).max()),
+               "max_approximation_error": None if ae is None else
+               float(np.abs(ae[0]).max()),
                "method": "exact zero-order-hold discretization: expm of "
                          "[[A_cl, B_cl], [0, 0]] dt, x_{k+1} = Phi x_k + Gamma r_k",
                "timings_s": dict(self.timings)}
@@ -524,14 +647,57 @@ class Simulation:
             out["method"] = ("sampled-data loop at the controller's sample time: the plant "
                              "sampled exactly (zero-order hold), x_{k+1} = Phi_cl x_k + "
                              "Gamma_cl r_k")
+        if self.plant.supplied is not None:
+            out["energy_balance_method"] = (
+                "H(t) - H(0) - int y^T u dt + int x^T Q R Q x dt, each step's integral "
+                "the exact quadratic form z_k^T G z_k, z = [state; r], G = int_0^dt "
+                "e^(F^T s) M e^(F s) ds")
+        if self.plant.left_motion:
+            out["displacement_method"] = (
+                "the left end is not held: its displacement (and rotation) w(a, t) = "
+                "int_0^t v(a) dt, integrated exactly by augmenting the loop's state "
+                "(zero-order hold of the augmented system); w(zeta, t) = w(a, t) + "
+                "(zeta - a) phi(a, t) + the strains' integral")
         return out
+
+    def report_lines(self) -> list[str]:
+        """The lines ``phsdesign simulate`` prints for this simulation."""
+        sm = self.summary()
+        p = sm["plant"]
+        sc = self.scenario
+        lines = [f"{self.name}: P_o n = {p['plant_n_c']}"
+                 + (f", P n = {sm['design_model']['plant_n_c']}" if self.model is not None
+                    else "") + f", {sc.n_steps + 1} samples, dt = {sc.dt:g} s"]
+        if self.displacement:
+            st = p["settling_time_2pct"]
+            lines.append(f"  tip w(b, t_end) = {p['final_tip_displacement']:.6g} m (steady "
+                         f"state {p['steady_state_tip_displacement']:.6g} m), 2% settling "
+                         + (f"{st:.4g} s after t = {sm['step_time']:g} s" if st is not None
+                            else "not reached"))
+        line = f"  energy at t_end {p['energy_end']:.4g} J"
+        if self.observer:
+            line = ((f"  peak observer error {p['peak_observer_error']:.3e} m, "
+                     if "peak_observer_error" in p else "  ")
+                    + (f"max |e(b,t)| {sm['max_approximation_error']:.3e} m, "
+                       if sm["max_approximation_error"] is not None else "")
+                    + f"energy at t_end {p['energy_end']:.4g} J (observer "
+                    f"{p['energy_hat_end']:.4g} J)")
+        lines.append(line)
+        if "supplied_work_end" in p:
+            lines.append(f"  supplied work {p['supplied_work_end']:.4g} J, dissipated "
+                         f"{p['dissipated_energy_end']:.4g} J, energy balance residual "
+                         f"{p['energy_balance_residual_relative']:.1e} (relative)")
+        if not (np.any(self.plant.energy) or np.any(self.plant.u)):
+            lines.append("  the plant stays at rest: zero initial state and no reference "
+                         f"step within t_end = {sc.t_end:g} s")
+        return lines
 
 
 def settling_time(t, w, w_final, t_step, band=SETTLING_BAND):
     """Time after ``t_step`` from which |w - w_final| stays within ``band`` times the
     size of the step |w_final - w(t_step)|; None if the signal has not settled by the
     end of the horizon (or has no finite steady state, or diverged)."""
-    if not (np.isfinite(w_final) and np.all(np.isfinite(w))):
+    if w_final is None or not (np.isfinite(w_final) and np.all(np.isfinite(w))):
         return None
     k0 = int(np.argmin(np.abs(t - t_step)))
     ww = w[k0:]
@@ -547,6 +713,95 @@ def settling_time(t, w, w_final, t_step, band=SETTLING_BAND):
     return float(t[k0 + k] - t[k0])
 
 
+# ------------------------------------------------------------------- energy balance
+#: A step is cut into 2^k sub-steps of norm ||F tau||_1 <= this before doubling.
+GRAMIAN_SHORT = 0.125
+
+
+def step_gramians(F: np.ndarray, Ms, h: float) -> list[np.ndarray]:
+    """G = int_0^h e^(F^T s) M e^(F s) ds for each M of ``Ms``: the exact integral over
+    one step of z(s)^T M z(s) along z' = F z, as z(0)^T G z(0).
+
+    Computed by doubling, G(2 tau) = G(tau) + e^(F^T tau) G(tau) e^(F tau), from a short
+    sub-step tau = h / 2^k (||F tau||_1 <= 1/8) where the Taylor series
+    G(tau) = sum_j tau^(j+1) / (j+1)! L^j(M), L(X) = F^T X + X F, converges to round-off
+    in about 13 terms. Unlike Van Loan's expm([[-F^T, M], [0, F]] h), which forms
+    e^(-F^T h) (about e^(|Re lambda| h): overflow for stiff damped modes), every term
+    stays of the size of the result.
+    """
+    F = np.asarray(F, dtype=float)
+    nrm = float(np.abs(F).sum(axis=0).max()) * h
+    k = 0 if nrm <= GRAMIAN_SHORT else int(np.ceil(np.log2(nrm / GRAMIAN_SHORT)))
+    tau = h / 2.0**k
+    E = sla.expm(F * tau)
+    out = []
+    for M in Ms:
+        M = np.asarray(M, dtype=float)
+        Y, G = M, M.copy()
+        for j in range(1, 40):
+            Y = (tau / j) * (F.T @ Y + Y @ F)
+            G += Y / (j + 1)
+            if np.abs(Y).max() <= 1e-17 * np.abs(G).max():
+                break
+        G *= tau
+        out.append(G)
+    for _ in range(k):
+        out = [G + E.T @ G @ E for G in out]
+        E = E @ E
+    return [0.5 * (G + G.T) for G in out]
+
+
+def _balance(plant: PHSystem, ctrl: Controller, A_cl, B_cl, dt: float):
+    """Per-step quadratic forms of the supplied work int y^T u and the dissipation
+    int x^T Q R Q x over z = [x; x_c; r]: {name: G} (dissipation only if R != 0)."""
+    n, nc, m = plant.n, ctrl.n, plant.m
+    Cy = plant.C
+    Cu = np.hstack([-ctrl.Dc @ Cy, -ctrl.Cc])
+    Du = np.eye(m) - (ctrl.Dr if ctrl.Dr is not None else 0.0)
+    Qm = plant.Q.toarray() if hasattr(plant.Q, "toarray") else np.asarray(plant.Q)
+    Rm = plant.R.toarray() if hasattr(plant.R, "toarray") else np.asarray(plant.R)
+    lossless = not np.any(Rm)
+    S = None if lossless else Qm @ Rm @ Qm
+    if ctrl.discrete:
+        # the plant between samples, u held: xi = [x; u], xi = T z
+        A = plant.A.toarray() if hasattr(plant.A, "toarray") else np.asarray(plant.A)
+        F = np.zeros((n + m, n + m))
+        F[:n, :n], F[:n, n:] = A, plant.B
+        Yx = np.hstack([Cy, np.zeros((m, m))])
+        Ux = np.hstack([np.zeros((m, n)), np.eye(m)])
+        T = np.zeros((n + m, n + nc + m))
+        T[:n, :n] = np.eye(n)
+        T[n:, :n + nc], T[n:, n + nc:] = Cu, Du
+    else:
+        Acl = A_cl.toarray() if hasattr(A_cl, "toarray") else np.asarray(A_cl)
+        N = n + nc
+        F = np.zeros((N + m, N + m))
+        F[:N, :N], F[:N, N:] = Acl, B_cl
+        Yx = np.hstack([Cy, np.zeros((m, nc + m))])
+        Ux = np.hstack([Cu, Du])
+        T = None
+    Ms = [0.5 * (Yx.T @ Ux + Ux.T @ Yx)]
+    if S is not None:
+        Md = np.zeros_like(F)
+        Md[:n, :n] = S
+        Ms.append(Md)
+    Gs = step_gramians(F, Ms, dt)
+    if T is not None:
+        Gs = [T.T @ G @ T for G in Gs]
+    out = {"supplied": Gs[0]}
+    if S is not None:
+        out["dissipated"] = Gs[1]
+    return out
+
+
+def _cumulative(inc: np.ndarray) -> np.ndarray:
+    """[0, inc_0, inc_0 + inc_1, ...]: the integral up to each sample."""
+    out = np.empty(inc.size + 1)
+    out[0] = 0.0
+    np.cumsum(inc, out=out[1:])
+    return out
+
+
 # --------------------------------------------------------------------------- simulate
 def _initial_states(P: PHSystem, initial) -> np.ndarray:
     cols = []
@@ -559,49 +814,181 @@ def _initial_states(P: PHSystem, initial) -> np.ndarray:
     return np.column_stack(cols)
 
 
+def _augment(plant: PHSystem, ctrl: Controller, rows, A_cl, B_cl, dt: float):
+    """(Phi, Gamma) of the continuous loop with the state [x; x_c] grown by rigid
+    coordinates rho' = V [x; x_c] + V_r r of the left end (``rows``: (V, V_r)), sampled
+    exactly (zero-order hold of the grown system: rho is the exact time integral)."""
+    V, Vr = rows
+    N, k = plant.n + ctrl.n, V.shape[0]
+    Acl = A_cl.toarray() if hasattr(A_cl, "toarray") else np.asarray(A_cl)
+    A = np.zeros((N + k, N + k))
+    A[:N, :N], A[N:, :N] = Acl, V
+    return zoh(A, np.vstack([B_cl, Vr]), dt)
+
+
 def _loop(plant: PHSystem, ctrl: Controller, model: PHSystem | None, scen: Scenario,
-          pieces, *, chunk, progress, timings, tag) -> LoopSignals:
+          pieces, *, chunk, progress, timings, tag, balance: bool = True) -> LoopSignals:
     t0 = time.perf_counter()
-    n, nc = plant.n, ctrl.n
+    n, nc, m = plant.n, ctrl.n, plant.m
+    N0 = n + nc
+    disp = rc.has_displacement(plant)
+    Cy = plant.C
+    Cu = np.hstack([-ctrl.Dc @ Cy, -ctrl.Cc])
+    Du = np.eye(m) - (ctrl.Dr if ctrl.Dr is not None else 0.0)
+    # rigid coordinates of a left end that is not held, and of the estimate's
+    motion = rc.left_motion(plant) if disp else []
+    motion_hat = []
+    if disp and model is not None and not ctrl.discrete:
+        motion_hat = rc.left_motion(model)
+    rows, rows_r = [], []
+    for mo in motion:
+        rows.append(np.r_[mo["x"], np.zeros(nc)] + mo["u"] @ Cu)
+        rows_r.append(mo["u"] @ Du)
+    for mo in motion_hat:
+        rows.append(np.r_[np.zeros(n), mo["x"]] + mo["u"] @ Cu)
+        rows_r.append(mo["u"] @ Du)
+    k_aug = len(rows)
+    ntot = N0 + k_aug
+    A_cl = B_cl = None
     if ctrl.discrete:
-        Phi, Gamma = discrete_loop(plant, ctrl)
+        if motion:
+            # the plant grown by rho' = v(a) = V_x x + V_u u (u held), sampled exactly
+            Vx = np.array([mo["x"] for mo in motion])
+            Vu = np.array([mo["u"] for mo in motion])
+            A = plant.A.toarray() if hasattr(plant.A, "toarray") else np.asarray(plant.A)
+            Ap = np.zeros((n + k_aug, n + k_aug))
+            Ap[:n, :n], Ap[n:, :n] = A, Vx
+            Pp, Gp = zoh(Ap, np.vstack([plant.B, Vu]), scen.dt)
+            Phi0, Gamma0 = discrete_loop(plant, ctrl, sampled=(Pp[:n, :n], Gp[:n]))
+            Phi = np.zeros((ntot, ntot))
+            Phi[:N0, :N0] = Phi0
+            Phi[N0:, :n] = Pp[n:, :n]
+            Phi[N0:, :N0] += Gp[n:] @ Cu
+            Phi[N0:, N0:] = np.eye(k_aug)
+            Gamma = np.vstack([Gamma0, Gp[n:] @ Du])
+        else:
+            Phi, Gamma = discrete_loop(plant, ctrl)
     else:
         A_cl, B_cl = closed_loop(plant, ctrl)
-        Phi, Gamma = zoh(A_cl, B_cl, scen.dt)
+        if k_aug:
+            Phi, Gamma = _augment(plant, ctrl, (np.array(rows), np.array(rows_r)), A_cl,
+                                  B_cl, scen.dt)
+        else:
+            Phi, Gamma = zoh(A_cl, B_cl, scen.dt)
     timings[f"expm_{tag}"] = time.perf_counter() - t0
-    x0 = np.zeros((n + nc, len(scen.initial)))
+    x0 = np.zeros((ntot, len(scen.initial)))
     x0[:n] = _initial_states(plant, scen.initial)
-    Wh = rc.displacement_operators(plant)["w"]
-    c_h = Wh[-1]
-    tips = np.zeros((1 if model is None else 2, n + nc))
-    tips[0, :n] = c_h
-    outputs = {"energy": Output("energy", plant.q, slice(0, n)),
-               "field": Output("linear", Wh, slice(0, n), primary_only=True)}
+    outputs = {"energy": Output("energy", plant.q, slice(0, n))}
+    if disp:
+        Wh = rc.displacement_operators(plant)["w"]
+        c_h = Wh[-1]
+        tips = np.zeros((1 if model is None else 2, ntot))
+        tips[0, :n] = c_h
+        if k_aug:
+            Wf = np.zeros((Wh.shape[0], ntot))
+            Wf[:, :n] = Wh
+            for j, mo in enumerate(motion):
+                Wf[:, N0 + j] = mo["lever"]["w"]
+                tips[0, N0 + j] = mo["lever"]["w"][-1]
+            outputs["field"] = Output("linear", Wf, primary_only=True)
+        else:
+            outputs["field"] = Output("linear", Wh, slice(0, n), primary_only=True)
+        if model is not None:
+            tips[1, n:N0] = rc.tip_displacement_operator(model)
+            for j, mo in enumerate(motion_hat):
+                tips[1, N0 + len(motion) + j] = mo["lever"]["w"][-1]
+        outputs["tips"] = Output("linear", tips)
     if model is not None:
-        tips[1, n:] = rc.tip_displacement_operator(model)
-        outputs["energy_hat"] = Output("energy", model.q, slice(n, n + nc))
-    outputs["tips"] = Output("linear", tips)
+        outputs["energy_hat"] = Output("energy", model.q, slice(n, N0))
     if plant is model:
         outputs["error_norm"] = Output("difference_norm", None, (slice(0, n), slice(n, 2 * n)))
+    # port signals and the energy balance (primary initial condition)
+    grams = {}
+    if balance:
+        t1 = time.perf_counter()
+        grams = _balance(plant, ctrl, A_cl, B_cl, scen.dt)
+        timings[f"balance_{tag}"] = time.perf_counter() - t1
+    lin = [np.hstack([Cy, np.zeros((m, nc))]), Cu]
+    for name, G in grams.items():
+        outputs[name] = Output("energy", 2.0 * G[:N0, :N0], slice(0, N0), primary_only=True)
+        lin.append(2.0 * G[N0:, :N0])
+    L = np.zeros((len(lin) * m, ntot))
+    L[:, :N0] = np.vstack(lin)
+    outputs["ports"] = Output("linear", L, primary_only=True)
     t0 = time.perf_counter()
     res = propagate(Phi, Gamma, x0, pieces, outputs, chunk=chunk, progress=progress)
     timings[f"propagate_{tag}"] = time.perf_counter() - t0
+    R = scen.reference_samples(plant.input_names)
+    P = res["ports"][0]
+    sig = {"y": P[:, :m], "u": P[:, m:2 * m] + R @ Du.T}
+    for j, (name, G) in enumerate(grams.items()):
+        lin_r = P[:-1, (2 + j) * m:(3 + j) * m]
+        Rk = R[:-1]
+        inc = (res[name][0, :-1] + np.einsum("ki,ki->k", lin_r, Rk)
+               + np.einsum("ki,ij,kj->k", Rk, G[N0:, N0:], Rk))
+        sig[name] = _cumulative(inc)
+    if grams and "dissipated" not in sig:
+        sig["dissipated"] = np.zeros(scen.n_steps + 1)
+    # the steady state of the final reference
     r_final = pieces[-1][2]
     try:
         if not np.any(r_final):
-            x_ss = np.zeros(n + nc)
+            x_ss = np.zeros(N0)
         elif ctrl.discrete:
-            x_ss = np.linalg.solve(np.eye(n + nc) - Phi, Gamma @ r_final)
+            x_ss = np.linalg.solve(np.eye(N0) - Phi[:N0, :N0], Gamma[:N0] @ r_final)
         else:
             x_ss = np.linalg.solve(A_cl, -B_cl @ r_final)
     except np.linalg.LinAlgError:  # an eigenvalue at 0 (1): no unique steady state
-        x_ss = np.full(n + nc, np.nan)
-    return LoopSignals(plant_n=n, w_tip=res["tips"][..., 0],
-                       w_tip_hat=None if model is None else res["tips"][..., 1],
-                       energy=res["energy"], energy_hat=res.get("energy_hat"),
-                       error_norm=res.get("error_norm"), w_field=res["field"][0],
-                       zeta=rc.nodes(plant), x_steady=x_ss,
-                       w_tip_steady=float(c_h @ x_ss[:n]))
+        x_ss = np.full(N0, np.nan)
+    out = {"plant_n": n, "energy": res["energy"], "x_steady": x_ss,
+           "inputs": tuple(plant.input_names), "outputs": tuple(plant.output_names),
+           "u": sig["u"], "y": sig["y"], "supplied": sig.get("supplied"),
+           "dissipated": sig.get("dissipated"), "energy_hat": res.get("energy_hat"),
+           "error_norm": res.get("error_norm"),
+           "left_motion": tuple(mo["name"] for mo in motion)}
+    if disp:
+        w_ss = float(c_h @ x_ss[:n])
+        if k_aug:
+            w_ss = float(tips[0] @ _steady_rigid(Phi, Gamma, x0[:, 0], pieces, x_ss, N0))
+        out.update({"w_tip": res["tips"][..., 0],
+                    "w_tip_hat": None if model is None or (ctrl.discrete and motion)
+                    else res["tips"][..., 1],
+                    "w_field": res["field"][0], "zeta": rc.nodes(plant),
+                    "w_tip_steady": w_ss})
+    return LoopSignals(**out)
+
+
+def _steady_rigid(Phi, Gamma, s0, pieces, x_ss, N0) -> np.ndarray:
+    """The grown state [x_ss; rho_inf] of a loop whose rigid coordinates rho (rows N0:)
+    integrate the left end's velocities: rho_inf = rho(t_s) + sum_j (rho_{j+1} - rho_j)
+    after the last switch t_s, = rho(t_s) + Phi_rs (I - Phi_ss)^-1 (s(t_s) - x_ss) when
+    the steady state does not drift (Phi_rs x_ss + Gamma_r r = 0); nan otherwise."""
+    nan = np.full(Phi.shape[0], np.nan)
+    if not np.all(np.isfinite(x_ss)):
+        return nan
+    powers = _Powers(Phi, Gamma)
+    s = np.asarray(s0, dtype=float)
+    for k0, k1, r in pieces[:-1]:
+        Pj, Gj = powers(k1 - k0)
+        s = Pj @ s + Gj @ r
+    r = pieces[-1][2]
+    Prs, Gr = Phi[N0:, :N0], Gamma[N0:]
+    drift = Prs @ x_ss + Gr @ r
+    size = np.abs(Prs) @ np.abs(x_ss) + np.abs(Gr) @ np.abs(r)
+    if np.any(np.abs(drift) > 1e-8 * size + 1e-300):
+        return nan
+    try:
+        tail = Prs @ np.linalg.solve(np.eye(N0) - Phi[:N0, :N0], s[:N0] - x_ss)
+    except np.linalg.LinAlgError:
+        return nan
+    return np.r_[x_ss, s[N0:] + tail]
+
+
+def _size(P: PHSystem) -> int:
+    """The size n_c = N x (number of variables) a model was built for (its state has
+    one more or one less per variable with a free or doubly held end, and the bodies'
+    momenta on top)."""
+    return P.N * P.pde.n
 
 
 def plant_for(cfg: dict, scen: Scenario, source=None, own: bool = True) -> PHSystem:
@@ -611,7 +998,7 @@ def plant_for(cfg: dict, scen: Scenario, source=None, own: bool = True) -> PHSys
     n = config_mod.check_plant_size(cfg["plant"], scen.plant_n_c,
                                     "simulate.plant_n_c (--nc)")
     model = getattr(source, "design_model", None)
-    if own and model is not None and model.n == n:
+    if own and model is not None and _size(model) == n:
         return model
     return config_mod.build_plant(cfg, n)
 
@@ -619,7 +1006,8 @@ def plant_for(cfg: dict, scen: Scenario, source=None, own: bool = True) -> PHSys
 def simulate(source, scen: Scenario, *, plant: PHSystem | None = None, config=None,
              design_model: PHSystem | None = None, chunk: int | None = None,
              threads: int | None = 1,
-             progress: Callable[[float], None] | None = None) -> Simulation:
+             progress: Callable[[float], None] | None = None,
+             energy_balance: bool = True) -> Simulation:
     """Simulate a controller on the plant P_o and, for a design, on its design model P.
 
     Parameters
@@ -649,12 +1037,25 @@ def simulate(source, scen: Scenario, *, plant: PHSystem | None = None, config=No
         leaves the BLAS default.
     progress : callable, optional
         Called with the fraction done (0..1).
+    energy_balance : bool
+        Record the supplied work, the dissipation and the energy balance residual
+        (default). Each costs one quadratic form of the loop's state per sample
+        (primary initial condition only): callers that need only the tip response
+        (robust, reduce) may skip them; u and y are recorded either way.
+
+    Any plant: the port signals u, y (``plant.input_names``, ``plant.output_names``),
+    the energy H = x^T Q x / 2 and its balance are recorded for every model; the
+    displacement outputs (tip, field, settling, observer error of w) only for models
+    with one (timoshenko, wave). A left end that is not held moves: its rigid
+    displacement (and rotation) are integrated exactly with the loop (the state grown
+    by them, :func:`phsdesign.plant.reconstruct.left_motion`).
 
     A discrete controller runs at its own sample time, which must then be the
     scenario's dt; the samples are those of the sampled-data loop (plant sampled
     exactly). Initial state: each plant at the static equilibrium under the tip loads
-    of ``scen.initial`` (:func:`phsdesign.plant.reconstruct.static_tip_load`), the
-    controller at 0.
+    of ``scen.initial`` (:func:`phsdesign.plant.reconstruct.static_tip_load`; rest for
+    zero loads, the only choice for a plant without a held left end), the controller
+    at 0.
     """
     from ..files import as_source
     from .verify import plant_config
@@ -670,16 +1071,14 @@ def simulate(source, scen: Scenario, *, plant: PHSystem | None = None, config=No
     if plant is None:
         plant = plant_for(plant_config(src, config), scen, src, own=config is None)
     timings["discretize"] = time.perf_counter() - t0
-    if plant.pde.name not in ("timoshenko", "wave"):
-        raise ConfigError("plant.model", "timoshenko or wave (the simulation reconstructs "
-                          "the displacement w)", repr(plant.pde.name))
     check_pair(plant, ctrl, "simulate")
     if ctrl.discrete and not abs(scen.dt - ctrl.dt) <= 1e-9 * ctrl.dt:
         raise ConfigError("simulate.dt (--dt)", f"the controller's sample time {ctrl.dt:g} s "
                           "(a discrete controller is simulated at its own rate)",
                           f"{scen.dt:g} s", hint=f"use --dt {ctrl.dt:g}")
     n_ic = len(scen.initial)
-    bytes_out = 8 * (scen.n_steps + 1) * (n_ic * 12 + plant.N + scen.plant_n_c)
+    n_field = plant.N + scen.plant_n_c if rc.has_displacement(plant) else 0
+    bytes_out = 8 * (scen.n_steps + 1) * (n_ic * 12 + n_field + 4 * plant.m + 6)
     if bytes_out > MAX_OUTPUT_BYTES:
         raise ConfigError("simulate.dt", f"at most {MAX_OUTPUT_BYTES / 1e9:g} GB of "
                           "sampled outputs", f"{bytes_out / 1e9:.3g} GB for "
@@ -695,11 +1094,11 @@ def simulate(source, scen: Scenario, *, plant: PHSystem | None = None, config=No
 
     def run():
         lp = _loop(plant, ctrl, model, scen, pieces, chunk=chunk, progress=p1,
-                   timings=timings, tag="plant")
+                   timings=timings, tag="plant", balance=energy_balance)
         lm = None
         if model is not None:
             lm = _loop(model, ctrl, model, scen, pieces, chunk=chunk, progress=p2,
-                       timings=timings, tag="design_model")
+                       timings=timings, tag="design_model", balance=energy_balance)
         return lp, lm
 
     if threads is None:
@@ -715,10 +1114,24 @@ def simulate(source, scen: Scenario, *, plant: PHSystem | None = None, config=No
 
 # ----------------------------------------------------------------------------- files
 FIGURES = ("tip_displacement", "observer_error", "approximation_error", "error_norm",
-           "energies", "deformation")
-#: Figures that need the observer estimate / the loop on the design model.
+           "energies", "deformation", "port_signals")
+#: Figures that need the observer estimate / the loop on the design model / a model
+#: with a displacement (timoshenko, wave).
 NEEDS_OBSERVER = ("observer_error",)
 NEEDS_MODEL = ("approximation_error", "error_norm")
+NEEDS_DISPLACEMENT = ("tip_displacement", "observer_error", "approximation_error",
+                      "deformation")
+
+
+def figure_names(sim: Simulation) -> list[str]:
+    """The figures :func:`write_simulation` draws for ``sim``: :data:`FIGURES` that
+    its loops support (only ``deformation`` for the deformation scenario)."""
+    names = FIGURES if sim.scenario.label == "paper" else ("deformation",)
+    return [k for k in names
+            if (k not in NEEDS_OBSERVER or sim.plant.w_tip_hat is not None)
+            and (k not in NEEDS_MODEL or sim.model is not None)
+            and (k not in NEEDS_DISPLACEMENT or sim.displacement)
+            and (k != "port_signals" or sim.plant.u is not None)]
 
 
 def output_stem(scen: Scenario) -> str:
@@ -735,7 +1148,9 @@ def write_simulation(sims, out, cfg: dict, plot: bool = True, extra: dict | None
     designs, drawn together in the figures of both designs). Files:
     ``<stem>.npz`` (:meth:`Simulation.arrays` of the primary), ``<stem>.json``
     (:meth:`Simulation.summary` of each, with :func:`phsdesign.files.provenance`), and the
-    PNGs of :data:`FIGURES` (only ``deformation.png`` for the deformation scenario).
+    PNGs of :func:`figure_names` (only ``deformation.png`` for the deformation scenario;
+    ``port_signals.png`` for every plant, the displacement figures where the model has a
+    displacement).
     The names carry :func:`phsdesign.files.result_suffix` of ``source`` (the controller
     file) and ``cfg`` (the plant), so that other controllers and plants in one folder do
     not overwrite each other's results.
@@ -755,13 +1170,10 @@ def write_simulation(sims, out, cfg: dict, plot: bool = True, extra: dict | None
         cfg_path = io.save_config_beside(st, cfg, stem)
         timings = dict(s0.timings)
         if plot:
-            from .. import plots
+            from ..plots import simulate as plots
 
             t0 = time.perf_counter()
-            names = FIGURES if s0.scenario.label == "paper" else ("deformation",)
-            names = [k for k in names if (k not in NEEDS_OBSERVER or s0.observer)
-                     and (k not in NEEDS_MODEL or s0.model is not None)]
-            for name in names:
+            for name in figure_names(s0):
                 fn = getattr(plots, name)
                 fig = fn(sims) if name in ("tip_displacement", "observer_error",
                                            "approximation_error") else fn(s0)

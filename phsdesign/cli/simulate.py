@@ -126,24 +126,8 @@ def simulate(
     files_ = sim_mod.write_simulation(sims, outdir, cfg, plot=not no_plot, extra=extra,
                                       source=src.path)
     for s in sims:
-        sm = s.summary()
-        p = sm["plant"]
-        st = p["settling_time_2pct"]
-        say(f"{s.name}: P_o n = {p['plant_n_c']}"
-            + (f", P n = {sm['design_model']['plant_n_c']}" if s.model is not None
-                      else "") + f", {scen.n_steps + 1} samples, dt = {scen.dt:g} s")
-        say(f"  tip w(b, t_end) = {p['final_tip_displacement']:.6g} m (steady state "
-            f"{p['steady_state_tip_displacement']:.6g} m), 2% settling "
-            + (f"{st:.4g} s after t = {sm['step_time']:g} s" if st is not None
-                      else "not reached"))
-        line = f"  energy at t_end {p['energy_end']:.4g} J"
-        if s.observer:
-            line = (f"  peak observer error {p['peak_observer_error']:.3e} m, "
-                    + (f"max |e(b,t)| {sm['max_approximation_error']:.3e} m, "
-                       if s.model is not None else "")
-                    + f"energy at t_end {p['energy_end']:.4g} J (observer "
-                    f"{p['energy_hat_end']:.4g} J)")
-        say(line)
+        for line in s.report_lines():
+            say(line)
     tsim = sum(v for k, v in sims[0].timings.items())
     say(f"wrote {outdir}/ ({', '.join(Path(p).name for p in files_.values())}) in "
         f"{time.perf_counter() - t0:.2f} s (simulation {tsim:.2f} s)")

@@ -6,6 +6,16 @@ of a strain variable. Each function asks the model, not the method: the staggere
 integrates its grid values with the scheme's own difference and average rules; a mixed
 Galerkin model (``P.basis``, :mod:`phsdesign.plant.galerkin`) integrates its polynomial
 fields exactly.
+
+Left end. The strains give the displacement relative to the left end: w(zeta) =
+w(a) + (zeta - a) phi(a) + int_a^zeta (z1 + phi - phi(a)) (beam; w(a) + int z1 for
+the string). With the left end held (clamped, fixed: the paper's configuration) w(a) =
+phi(a) = 0 and the displacement is a function of the state
+(:func:`displacement_operators`). Otherwise (free, pinned, a velocity-driven port or a
+rigid body at a) the rigid coordinates w(a), phi(a) are not: they are the time
+integrals of the left end's velocities, which :func:`left_motion` gives as linear maps
+of the state and the input, so that a simulation can integrate them exactly by
+augmenting its state (:mod:`phsdesign.analysis.simulate`).
 """
 
 from __future__ import annotations
@@ -16,12 +26,36 @@ from .discretize import PHSystem
 from .models import PortHamiltonianPDE
 
 
+def has_displacement(P) -> bool:
+    """The model defines a displacement (and the beam a rotation): timoshenko, wave."""
+    pde = getattr(P, "pde", P)
+    return pde.name in ("timoshenko", "wave")
+
+
+def _held(t) -> bool:
+    return t.given == "flow" and t.port is None and t.body is None
+
+
+def left_held(P) -> bool:
+    """Every conjugate pair is held (velocity 0, no port, no body) at the left end, as in
+    the paper's configuration (clamped beam, fixed string): the displacement is then a
+    function of the strains alone, and static equilibria under tip loads exist."""
+    pde = getattr(P, "pde", P)
+    return all(_held(t) for t in pde.terminations["left"])
+
+
 def nodes(P: PHSystem) -> np.ndarray:
     """Nodes where displacement and rotation are reconstructed: a, a + j h (j = 1..N), b
-    on the staggered grid; a and the momentum nodes (b the last) of a Galerkin model."""
+    on the staggered grid; a, the nodes of the (transverse) momentum and b (the last)
+    of a Galerkin model."""
     a, b = P.pde.domain
     if P.basis is not None:
-        return np.r_[a, P.basis.node_positions("momentum")]
+        z = np.sort(np.asarray(P.grid[P.pde.variables[P.pde.pairs[0][1]]], float))
+        tol = 1e-12 * (b - a)
+        z = z[z > a + tol]  # a momentum node at a (a free left end): a comes first anyway
+        if z.size == 0 or z[-1] < b - tol:  # b held: no momentum node there
+            z = np.r_[z, b]
+        return np.r_[a, z]
     return np.r_[a, a + P.h * np.arange(1, P.N + 1), b]
 
 
@@ -86,16 +120,79 @@ def displacement_operators(P: PHSystem) -> dict:
 
 
 def tip_displacement_operator(P: PHSystem) -> np.ndarray:
-    """Row vector c with w(b) = c @ x."""
+    """Row vector c with w(b) = c @ x (relative to the left end's rigid motion, which
+    :func:`left_motion` gives when the left end is not held)."""
     return displacement_operators(P)["w"][-1]
 
 
-def fields(P: PHSystem, x: np.ndarray) -> dict:
+def left_motion(P: PHSystem) -> list[dict]:
+    """The rigid coordinates of the left end that move, with their rates.
+
+    One entry per conjugate pair not held at zeta = a (beam: pair 0 gives w(a), pair 1
+    gives phi(a); string: w(a)), each a dict
+
+    - ``name``: ``"w"`` or ``"phi"``;
+    - ``x`` (n,) and ``u`` (m,): d/dt (that coordinate) = x @ state + u @ input, the
+      velocity e_p(a) of the pair's momentum co-energy (w_t = e_2 = z2 / rho,
+      phi_t = e_4 = z4 / I_rho);
+    - ``lever``: {field: (n_z,)}: its contribution to each field of
+      :func:`displacement_operators` at :func:`nodes` (w gets w(a) + (zeta - a) phi(a),
+      phi gets phi(a)).
+
+    The velocity at a is, by the end's termination
+    (:mod:`phsdesign.spec.boundary`): a rigid body's velocity v = x_body / sqrt(m) from
+    its state (``P.body_states``: momentum / sqrt(m), in the order of ``pde.bodies``),
+    over sigma; a velocity-driven port's input u = sigma e_p(a), over sigma; at a free
+    or force-driven end e_p(a) = L_p(a) z_p(a) from the momentum field: exact at the
+    nodes of a lumped mass, where the co-energy is nodal (a continuous momentum, the
+    momentum equation integrated by parts); for a consistent mass, or a discontinuous
+    momentum (the pair integrated the other way, for a body or velocity port at b), the
+    field's value at a, accurate to the order of the basis. Empty for a held left end,
+    and for models without a displacement.
+    """
+    pde = P.pde
+    if not has_displacement(P) or left_held(P):
+        return []
+    if P.basis is None:
+        raise ValueError("the staggered grid represents a held left end only")
+    a, _ = pde.domain
+    z = nodes(P)
+    bodies = list(pde.bodies)
+    b0 = P.body_states.start if hasattr(P, "body_states") else P.n - len(bodies)
+    out = []
+    for k, t in enumerate(pde.terminations["left"]):
+        if _held(t):
+            continue
+        q, p = pde.pairs[k]
+        sigma = float(pde.P1[q, p])
+        vx, vu = np.zeros(P.n), np.zeros(P.m)
+        if t.body is not None:
+            j = next(i for i, bd in enumerate(bodies) if bd[0] == "left" and bd[1] == k)
+            vx[b0 + j] = 1.0 / (sigma * np.sqrt(t.body))
+        elif t.given == "flow":  # a velocity-driven port: u = sigma e_p(a)
+            vu[t.port] = 1.0 / sigma
+        else:  # free or force-driven: the momentum field's co-energy at a
+            vals = P.basis.values(p, np.array([a]))[0]
+            vx[P.block(p)] = float(pde.L_at(p, np.array([a]))[0]) * vals
+        if k == 0:
+            lever = {"w": np.ones(z.size)}
+            if pde.name == "timoshenko":
+                lever["phi"] = np.zeros(z.size)
+            out.append({"name": "w", "x": vx, "u": vu, "lever": lever})
+        else:
+            out.append({"name": "phi", "x": vx, "u": vu,
+                        "lever": {"w": z - a, "phi": np.ones(z.size)}})
+    return out
+
+
+def fields(P: PHSystem, x: np.ndarray, left: dict | None = None) -> dict:
     """Physical fields of a state vector (or of columns of a matrix of states).
 
     Returns {name: (coordinates, values)}: the energy variables, the co-energies
     (velocity, angular velocity, forces), and displacement w (and rotation phi for the
-    beam) at :func:`nodes`.
+    beam) at :func:`nodes`. ``left``: the rigid coordinates {"w": w(a), "phi": phi(a)}
+    of a left end that is not held (:func:`left_motion`; default 0, the displacement
+    relative to the left end).
     """
     x = np.asarray(x, dtype=float)
     out = {}
@@ -117,7 +214,11 @@ def fields(P: PHSystem, x: np.ndarray) -> dict:
     if P.pde.name in ("timoshenko", "wave"):
         z = nodes(P)
         for k, M in displacement_operators(P).items():
-            out[{"w": "displacement", "phi": "rotation"}[k]] = (z, M @ x)
+            vals = M @ x
+            for mo in left_motion(P) if left else ():
+                lev = mo["lever"][k].reshape((-1,) + (1,) * (x.ndim - 1))
+                vals = vals + lev * np.asarray(left.get(mo["name"], 0.0))
+            out[{"w": "displacement", "phi": "rotation"}[k]] = (z, vals)
     return out
 
 
@@ -128,11 +229,18 @@ def static_tip_load(P: PHSystem, force: float = 0.0, torque: float = 0.0) -> np.
     shear force is constant and the bending moment linear, z1 = F / T(zeta),
     z3 = (F (b - zeta) + M) / EI(zeta), momenta zero; for the string z1 = F / T(zeta).
     (The paper's initial condition z1 = 0.2896e-4, z3 = -0.2702 zeta + 0.0811 is this
-    state for F = 10 N.)
+    state for F = 10 N.) Bodies at the right end rest (their momenta are 0). Zero loads
+    give the rest state of any plant; nonzero loads need a held left end (ValueError).
     """
     x = np.zeros(P.n)
+    if force == 0 and torque == 0:
+        return x  # rest: the equilibrium of every plant
     _, b = P.pde.domain
     name = P.pde.name
+    if name in ("timoshenko", "wave") and not left_held(P):
+        raise ValueError("a static equilibrium under a tip load exists only with the left "
+                         "end held (clamped/fixed): a free, pinned or driven left end lets "
+                         "the loaded plant move off")
     if P.basis is not None and name in ("timoshenko", "wave"):
         # the stresses of the equilibrium, projected: J e + B u = 0 holds exactly for the
         # model (galerkin.GalerkinBasis.load), whatever the coefficients

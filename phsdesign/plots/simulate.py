@@ -21,8 +21,18 @@ def _as_list(sims):
     return list(sims) if isinstance(sims, (list, tuple)) else [sims]
 
 
+#: Units of the named port variables (the general class has none).
+UNITS = {"force": "N", "torque": "N m", "velocity": "m/s", "angular_velocity": "rad/s"}
+
+
 def _unit(port):
-    return "N m" if port == "torque" else "N"
+    """Unit of a port variable ("left.force": of "force"); "" when unknown."""
+    return UNITS.get(str(port).rsplit(".", 1)[-1], "")
+
+
+def _with_unit(value, port) -> str:
+    u = _unit(port)
+    return f"{value:g} {u}" if u else f"{value:g}"
 
 
 def _mark_steps(ax, sim, label: bool = True):
@@ -34,7 +44,7 @@ def _mark_steps(ax, sim, label: bool = True):
             ax.axvline(t, color="0.5", ls=":", lw=1.0, zorder=1)
             if not label:
                 continue
-            ax.annotate(f"r: {port} {value:g} {_unit(port)}", (t, 1.0),
+            ax.annotate(f"r: {port} {_with_unit(value, port)}", (t, 1.0),
                         xycoords=("data", "axes fraction"),
                         xytext=(3, -3), textcoords="offset points", va="top", fontsize=7,
                         color="0.35")
@@ -91,7 +101,7 @@ def observer_error(sims) -> Figure:
     scale, on the refined plant (solid) and on the design model (dashed), where the
     error obeys the autonomous A - L C dynamics (paper eq. (AugmentedSys3)).
     """
-    sims = [s for s in _as_list(sims) if s.observer]
+    sims = [s for s in _as_list(sims) if s.plant.w_tip_hat is not None]
     many = len(sims) > 1
     scale, unit = _length_unit(*(s.plant.observer_error[0] for s in sims))
     fig = Figure(figsize=(6.4, 5.6))
@@ -149,8 +159,8 @@ def approximation_error(sims) -> Figure:
 
 
 def _ic_labels(sim):
-    return [f"tip force {f:g} N" + (f", torque {tq:g} N m" if tq else "")
-            for f, tq in sim.scenario.initial]
+    return [("rest" if not (f or tq) else f"tip force {f:g} N"
+             + (f", torque {tq:g} N m" if tq else "")) for f, tq in sim.scenario.initial]
 
 
 def error_norm(sim) -> Figure:
@@ -199,7 +209,13 @@ def energies(sim) -> Figure:
         ax.grid(True, which="major", alpha=0.3)
         ax.set_title(f"controller on {what} (n = {lr.plant_n})", fontsize=10)
     top = max(lr.energy.max() for lr, _ in loops)
-    axs[0].set_ylim(top * 1e-8, top * 30)
+    if top > 0:
+        axs[0].set_ylim(top * 1e-8, top * 30)
+    else:  # at rest throughout (zero initial state, no reference step in the horizon)
+        axs[0].set_ylim(1e-8, 30)
+        for ax in axs:
+            ax.text(0.5, 0.5, _REST, transform=ax.transAxes, ha="center", fontsize=8,
+                    color="0.35")
     log_labels(*(a.yaxis for a in axs))
     axs[0].set_ylabel("energy [J]")
     handles = [Line2D([], [], color="k", lw=0.9, label="plant \u00bd x\u1d40Qx")]
@@ -243,7 +259,7 @@ def deformation(sim, max_times: int = 400) -> Figure:
     ax.view_init(elev=28, azim=-58)
     ax.xaxis.set_major_locator(MaxNLocator(5))
     sc = sim.scenario
-    steps = ", ".join(f"{p} {v:g} {_unit(p)} at t = {k * sc.dt:g} s"
+    steps = ", ".join(f"{p} {_with_unit(v, p)} at t = {k * sc.dt:g} s"
                       for k, p, v in sc.reference)
     ax.set_title(f"{sim.name}: displacement w(\u03b6, t) on P\u2092 "
                  f"(n = {sim.plant.plant_n})" + (f"\nreference: {steps}" if steps else ""),
@@ -256,4 +272,103 @@ def deformation(sim, max_times: int = 400) -> Figure:
     _mark_steps(ax2, sim, label=False)
     ax2.set_xlabel("t [s]")
     ax2.set_ylabel("\u03b6 [m]")
+    return fig
+
+
+_REST = "at rest throughout (x(0) = 0, no reference step in the horizon)"
+
+
+def _energy_unit(sim) -> str:
+    """J for the named models (SI parameters), none for the general class."""
+    return " [J]" if sim.displacement else ""
+
+
+def port_signals(sim) -> Figure:
+    """Port signals and the energy balance of any plant.
+
+    Top rows, one column per port: the input u_i(t) and its collocated output y_i(t)
+    on the refined plant P_o (solid) and on the design model P (dashed). Below: the
+    plant energy H(t) = 1/2 x^T Q x, the supplied work int y^T u dt, the dissipated
+    energy int x^T Q R Q x dt and H(0) + supplied - dissipated (dotted over H), and the
+    residual of the energy balance |H(t) - H(0) - int y^T u + int x^T Q R Q x| on a
+    log scale (round-off: each step's integrals are exact).
+    """
+    loops = [(sim.plant, "P\u2092", "-")] + (
+        [(sim.model, "P", "--")] if sim.model is not None and sim.model.u is not None
+        else [])
+    p = sim.plant
+    m = len(p.inputs)
+    ncol = max(1, m)
+    fig = Figure(figsize=(max(6.4, 4.0 * ncol), 9.6))
+    gs = fig.add_gridspec(4, ncol, left=0.75 / max(6.4, 4.0 * ncol) * 1.3,
+                          right=0.97, bottom=0.06, top=0.93, hspace=0.42, wspace=0.32,
+                          height_ratios=[1.0, 1.0, 1.25, 0.9])
+    t = sim.t
+    ax0 = None
+    for i in range(m):
+        for row, (key, names) in enumerate((("u", p.inputs), ("y", p.outputs))):
+            ax = fig.add_subplot(gs[row, i], sharex=ax0)
+            ax0 = ax0 or ax
+            for lr, what, ls in loops:
+                sig = getattr(lr, key)[:, i]
+                col = ("C0" if row == 0 else "C1") if ls == "-" else "k"
+                ax.plot(*_thin(t, sig), color=col, ls=ls, lw=0.9 if ls == "-" else 0.7,
+                        alpha=1.0 if ls == "-" else 0.6,
+                        label=f"on {what} (n = {lr.plant_n})")
+            _mark_steps(ax, sim, label=False)
+            unit = _unit(names[i])
+            sym = "u" if row == 0 else "y"
+            ax.set_ylabel(f"{sym}{_sub(i + 1)}: {names[i]}" + (f" [{unit}]" if unit else ""),
+                          fontsize=8)
+            ax.grid(True, alpha=0.3)
+            ax.tick_params(labelsize=7)
+            if row == 0:
+                ax.set_title(f"port {names[i]} \u2192 output {p.outputs[i]}", fontsize=9)
+                ax.tick_params(labelbottom=False)
+            if i == 0 and row == 0 and len(loops) > 1:
+                ax.legend(fontsize=7, loc="best")
+    axe = fig.add_subplot(gs[2, :], sharex=ax0)
+    axr = fig.add_subplot(gs[3, :], sharex=ax0)
+    eu = _energy_unit(sim)
+    H = p.energy[0]
+    axe.plot(*_thin(t, H), color="k", lw=1.1, label="H(t) = \u00bd x\u1d40Qx")
+    if p.supplied is not None:
+        axe.plot(*_thin(t, p.supplied), color="C2", lw=0.9,
+                 label="supplied \u222b y\u1d40u dt")
+        if np.any(p.dissipated):
+            axe.plot(*_thin(t, p.dissipated), color="C3", lw=0.9,
+                     label="dissipated \u222b x\u1d40QRQx dt")
+        axe.plot(*_thin(t, H[0] + p.supplied - p.dissipated), color="C1", lw=1.4, ls=":",
+                 label="H(0) + supplied \u2212 dissipated")
+        for lr, what, ls in loops[1:]:
+            axr.semilogy(*_thin(t, np.abs(lr.balance_residual) + 1e-300), color="C4",
+                         lw=0.8, ls=ls, label=f"on {what} (n = {lr.plant_n})")
+        res = np.abs(p.balance_residual)
+        axr.semilogy(*_thin(t, res + 1e-300), color="C0", lw=0.9,
+                     label=f"on P\u2092 (n = {p.plant_n})")
+        scale = max(np.abs(H).max(), np.abs(p.supplied).max(), np.abs(p.dissipated).max())
+        if scale > 0:
+            axr.axhline(scale * np.finfo(float).eps, color="0.5", lw=0.8, ls="--",
+                        label="\u03b5 \u00d7 max energy")
+            top = max(res.max(), scale * np.finfo(float).eps)
+            axr.set_ylim(scale * 1e-18, max(top * 100, scale * 1e-12))
+        else:
+            axr.set_ylim(1e-18, 1.0)
+            axe.text(0.5, 0.5, _REST, transform=axe.transAxes, ha="center", fontsize=8,
+                     color="0.35")
+        log_labels(axr.yaxis)
+        axr.legend(fontsize=7, loc="upper left", ncol=3)
+        axr.set_title("energy balance residual |H(t) \u2212 H(0) \u2212 \u222by\u1d40u dt"
+                      " + \u222bx\u1d40QRQx dt|", fontsize=9)
+    axr.set_ylabel(f"residual{eu}", fontsize=8)
+    axe.set_ylabel(f"energy{eu}", fontsize=8)
+    axe.legend(fontsize=7, loc="best")
+    for a in (axe, axr):
+        _mark_steps(a, sim, label=a is axe)
+        a.grid(True, alpha=0.3)
+        a.tick_params(labelsize=7)
+    axr.set_xlabel("t [s]")
+    axr.set_xlim(t[0], t[-1])
+    fig.suptitle(f"{sim.name}: port signals and energy of P\u2092 "
+                 f"({', '.join(p.inputs)}; n = {p.plant_n})", fontsize=10)
     return fig

@@ -667,8 +667,9 @@ def _resolve_simulate(raw, plant):
     if not held:
         rest = dict.fromkeys(init_keys, 0.0)
         d["initial"] = {**rest, **(raw.get("initial") or {})}
+        left = shorten(repr(plant["boundary"]["left"]), 80)
         why = (f"model {plant['model']!r} has no tip load" if plant["model"] not in
-               MODEL_PORTS else f"left end {plant['boundary']['left']!r} is not held")
+               MODEL_PORTS else f"left end {left} is not held")
         for where, it in (("simulate.initial", d["initial"]),
                           *((f"simulate.extra_initial[{i}]", e)
                             for i, e in enumerate(d["extra_initial"]))):
