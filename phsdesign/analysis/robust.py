@@ -31,6 +31,7 @@ import numpy as np
 from ..controller import Controller
 from ..errors import ConfigError
 from ..spec import config as config_mod
+from ..spec.piecewise import is_piecewise, scale_piecewise
 from .verify import verify_pair
 
 PROFILES = ("constant", "smooth")
@@ -91,7 +92,6 @@ def parse_damping(text: str | None) -> tuple | None:
 
 def parameter_names(cfg: dict) -> list[str]:
     """The physical parameters a sample perturbs."""
-    p = cfg["plant"]
     return field_parameters(cfg) + [f"{end}.body.{k}" for end, k, _ in body_parameters(cfg)]
 
 
@@ -113,7 +113,9 @@ def body_parameters(cfg: dict) -> list[tuple[str, str, float]]:
     return out
 
 
-def _scaled(value, factor_expr: str) -> str:
+def _scaled(value, factor_expr: str):
+    if is_piecewise(value):  # each segment's value scaled
+        return scale_piecewise(value, lambda v: _scaled(v, factor_expr))
     base = f"({value})" if isinstance(value, str) else repr(float(value))
     return f"{base}*{factor_expr}"
 
@@ -133,7 +135,7 @@ def draw(cfg: dict, spec: RobustSpec, i: int) -> dict:
         if spec.profile == "constant":
             f = float(np.exp(rng.uniform(-lg, lg))) if lg > 0 else 1.0
             out["factors"][name] = f
-            new.append(v * f if not isinstance(v, str) else _scaled(v, repr(f)))
+            new.append(v * f if isinstance(v, (int, float)) else _scaled(v, repr(f)))
             continue
         K = SMOOTH_MODES
         ca = rng.uniform(-1.0, 1.0, K + 1)

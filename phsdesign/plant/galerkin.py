@@ -104,6 +104,14 @@ class GalerkinBasis:
     #: degree p), and the ends (left, right) where an H1 space vanishes (essential).
     spaces: tuple = ()
     drops: tuple = ()
+    #: Per variable None, or 1/L_i: the variable is discretized by its co-energy
+    #: e_i = L_i z_i (the nodal coefficients are e_i's, z_i = e_i / L_i). The H1
+    #: variables of a plant with piecewise coefficients: across a material interface the
+    #: co-energy (velocity, stress) is continuous, the energy variable is not.
+    inverse_L: tuple = ()
+
+    def _inv(self, i: int):
+        return self.inverse_L[i] if self.inverse_L else None
 
     def space(self, i: int) -> str:
         if self.spaces:
@@ -172,6 +180,10 @@ class GalerkinBasis:
         cols = dofs.ravel()
         keep = cols >= 0
         np.add.at(out, (rows[keep], cols[keep]), Phi.ravel()[keep])
+        inv = self._inv(i)
+        if inv is not None:
+            tc = np.clip(t, -1.0 + 1e-13, 1.0 - 1e-13)     # inside element e
+            out *= np.asarray(inv(x0 + (tc + 1.0) * he / 2), float)[:, None]
         return self._to_state(i, out)
 
     def integral(self, i: int, z, order: int = 1) -> np.ndarray:
@@ -179,7 +191,10 @@ class GalerkinBasis:
         (Gauss quadrature of degree enough for the polynomial integrand). order 2 is
         the double integral (Cauchy's formula), e.g. w = int (z1 + int z3)."""
         z = np.atleast_1d(np.asarray(z, float))
-        tq, wq = gauss(self.degree + order + 1)
+        inv = self._inv(i)
+        # with 1/L in the integrand (co-energy variables) a few more points: exact for
+        # piecewise constant L, which the element boundaries follow
+        tq, wq = gauss(self.degree + order + 1 + (4 if inv is not None else 0))
         nodes = self.local_nodes(i)
         dofs = self._dofs(i)
         out = np.zeros((len(z), self.size(i)))
@@ -195,6 +210,8 @@ class GalerkinBasis:
             tt = lo + (tq[None, :] + 1.0) * width[:, None] / 2     # (k, nq) physical
             ww = wq[None, :] * width[:, None] / 2
             ker = ww * (z[act, None] - tt) ** (order - 1) / fact
+            if inv is not None:
+                ker = ker * np.asarray(inv(tt), float)
             Phi = lagrange(nodes, (2.0 * (tt.ravel() - lo) / he - 1.0))
             Phi = Phi.reshape(len(act), len(tq), -1)
             loc = np.einsum("kq,kqj->kj", ker, Phi)
@@ -215,6 +232,12 @@ class GalerkinBasis:
         x0, he = self.edges[:-1], np.diff(self.edges)
         zq = x0[:, None] + (t[None, :] + 1.0) * he[:, None] / 2
         f = np.broadcast_to(np.asarray(fn(zq), float), zq.shape)
+        inv = self._inv(i)
+        if inv is not None:
+            # the weighted projection (weight 1/L, the co-energy's mass matrix)
+            tc = np.clip(t, -1.0 + 1e-13, 1.0 - 1e-13)
+            zc = x0[:, None] + (tc[None, :] + 1.0) * he[:, None] / 2
+            f = f * np.broadcast_to(np.asarray(inv(zc), float), zc.shape)
         loc = np.einsum("eq,qj->ej", f * w[None, :] * he[:, None] / 2, Phi)
         b = np.zeros(self.size(i))
         dofs = self._dofs(i)
@@ -245,17 +268,44 @@ def dof_count(space: str, E: int, p: int, drop_left: bool, drop_right: bool) -> 
     return E * p + 1 - int(drop_left) - int(drop_right)
 
 
-def mesh_for(N: int, method: str, degree: int | None, domain) -> tuple[np.ndarray, int]:
-    """Element boundaries and degree for N functions per variable."""
+def mesh_for(N: int, method: str, degree: int | None, domain,
+             breaks=()) -> tuple[np.ndarray, int]:
+    """Element boundaries and degree for N functions per variable. With ``breaks`` (the
+    interfaces of piecewise coefficients) every break is an element boundary: the
+    spectral method becomes one element per segment (degree N / segments), fem spreads
+    its N / p elements over the segments in proportion to their lengths (at least one
+    each), uniform within each segment."""
     a, b = domain
+    cuts = np.array([a, *sorted(breaks), b], float)
+    S = len(cuts) - 1
     if method == "spectral":
-        return np.array([a, b], float), int(N)
+        if S == 1:
+            return np.array([a, b], float), int(N)
+        if N % S:
+            raise ConfigError("plant.n_c", f"a multiple of {S} x (number of variables) "
+                              f"(the spectral method puts one element on each of the {S} "
+                              "segments of the piecewise coefficients)",
+                              f"{N} functions per variable")
+        return cuts, N // S
     p = int(degree)
     if N % p:
         raise ConfigError("plant.n_c", f"a multiple of (number of variables) x degree "
                           f"{p} (fem elements of degree {p} have {p} functions per "
                           "variable each)", f"{N} functions per variable")
-    return np.linspace(a, b, N // p + 1), p
+    E = N // p
+    if S == 1:
+        return np.linspace(a, b, E + 1), p
+    if E < S:
+        raise ConfigError("plant.n_c", f"at least {S} elements (one per segment of the "
+                          f"piecewise coefficients): n_c >= {S * p} x (number of "
+                          "variables)", f"{E} elements")
+    lengths = np.diff(cuts)
+    share = 1 + (E - S) * lengths / lengths.sum()
+    counts = np.floor(share).astype(int)
+    rest = E - counts.sum()
+    counts[np.argsort(-(share - counts), kind="stable")[:rest]] += 1
+    edges = [np.linspace(cuts[k], cuts[k + 1], counts[k] + 1)[:-1] for k in range(S)]
+    return np.r_[np.concatenate(edges), b], p
 
 
 def _rules(p: int, mass: str, varying: bool) -> dict:
@@ -328,7 +378,8 @@ def discretize(pde: PortHamiltonianPDE, N: int, method: str = "fem", degree: int
     N = int(N)
     mass = mass or ("consistent" if method == "spectral" else "lumped")
     a, b = pde.domain
-    edges, p = mesh_for(N, method, degree, pde.domain)
+    breaks = pde.breaks
+    edges, p = mesh_for(N, method, degree, pde.domain, breaks)
     E = len(edges) - 1
     n, kinds = pde.n, pde.kinds
     damp = getattr(pde, "damping", None) or {}
@@ -367,6 +418,11 @@ def discretize(pde: PortHamiltonianPDE, N: int, method: str = "fem", degree: int
         zq = x0[:, None] + (t[None, :] + 1.0) * he[:, None] / 2
         wq = w[None, :] * he[:, None] / 2
         if coef is not None:
+            if breaks:
+                # Gauss-Lobatto end nodes lie on element boundaries, some on a break:
+                # each element sees its own segment's coefficient (13 digits inside)
+                tc = np.clip(t, -1.0 + 1e-13, 1.0 - 1e-13)
+                zq = x0[:, None] + (tc[None, :] + 1.0) * he[:, None] / 2
             wq = wq * np.broadcast_to(np.asarray(coef(zq), float), zq.shape)
         if deriv:
             wq = wq * (2.0 / he)[:, None]
@@ -381,9 +437,32 @@ def discretize(pde: PortHamiltonianPDE, N: int, method: str = "fem", degree: int
         return M
 
     lumped = mass == "lumped"
-    # per variable: mass M_i, energy K_i, and Y_i = M_i^-1 C_i, T_i = C_i^-T (K = C C^T)
+    # per variable: mass M_i, energy K_i, and Y_i = M_i^-1 C_i, T_i = C_i^-T (K = C C^T);
+    # a co-energy variable (H1 with piecewise coefficients): its mass int psi L^-1 psi
+    # = C C^T, and e^ = C^-T x, so Y_i = T_i = C_i^-T
+    inv_L = [None] * n
+    if breaks:
+        for i in range(n):
+            if spaces[i] == "H1":
+                inv_L[i] = (lambda z, f=pde.L_diag[i]: 1.0 / np.asarray(f(z), float))
     Ys, Ts = [], []
     for i in range(n):
+        if inv_L[i] is not None:
+            Mc = form(i, i, inv_L[i])
+            if lumped:
+                md = Mc.diagonal()
+                if not np.all(np.isfinite(md)) or md.min() <= 0:
+                    raise ConfigError("plant.parameters", "L(zeta) > 0 at every node",
+                                      f"min 1/L mass {md.min():.4g}")
+                c = np.sqrt(md)
+                Ys.append(1.0 / c)
+                Ts.append(1.0 / c)
+            else:
+                Cl = np.linalg.cholesky(0.5 * (Mc.toarray() + Mc.toarray().T))
+                Ti = sla.solve_triangular(Cl, np.eye(sizes[i]), lower=True).T  # C^-T
+                Ys.append(Ti)
+                Ts.append(Ti)
+            continue
         M = form(i, i)
         K = form(i, i, pde.L_diag[i])
         if lumped:
@@ -541,7 +620,8 @@ def discretize(pde: PortHamiltonianPDE, N: int, method: str = "fem", degree: int
     else:
         Q = np.eye(nc)
     basis = GalerkinBasis(method, edges, p, mass, tuple(kinds), tuple(Ts), rules,
-                          tuple(spaces), tuple(drops))
+                          tuple(spaces), tuple(drops),
+                          tuple(inv_L) if any(f is not None for f in inv_L) else ())
     grid = {name: basis.node_positions(i) for i, name in enumerate(pde.variables)}
     # h: the element length of fem; for the one spectral element the mean spacing of its
     # N functions, so that orders fitted against h (exact's convergence table) see N grow

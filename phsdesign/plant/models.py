@@ -100,6 +100,17 @@ class PortHamiltonianPDE:
             object.__setattr__(self, "terminations", _paper_terminations(self))
 
     @property
+    def breaks(self) -> tuple:
+        """The interfaces of piecewise coefficients (parameters, L, damping), sorted:
+        where the Galerkin models put element boundaries and exact splits the domain."""
+        from ..spec.piecewise import breaks_of
+
+        fns = list(self.parameters.values()) + list(self.L_diag)
+        for sect in (self.damping or {}).values():
+            fns += list(sect.values())
+        return tuple(sorted({b for f in fns for b in breaks_of(f)}))
+
+    @property
     def input_names(self) -> tuple:
         return tuple(p.name for p in self.port_list)
 

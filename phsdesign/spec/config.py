@@ -35,6 +35,7 @@ from .discretization import dense_discretization as dense_discretization
 from .discretization import resolve_discretization as resolve_discretization
 from .discretization import size_step as size_step
 from .expr import ExpressionError, compile_expression
+from .piecewise import is_piecewise, piecewise_function, resolve_piecewise
 from .yamlio import MAX_CONFIG_DEPTH, MAX_OVERRIDE_CHARS, YAMLLimitError, read_yaml, safe_load
 from .yamlio import dump_yaml as dump_yaml  # re-exported: the config's writer
 
@@ -120,7 +121,11 @@ def _merge(base, over):
 
 
 def parameter_function(value, key):
-    """A parameter as a function of zeta: a number or a safe expression of ``z``."""
+    """A parameter as a function of zeta: a number, a safe expression of ``z``, or a
+    piecewise mapping of those (:mod:`phsdesign.spec.piecewise`; its callable carries
+    its ``breaks``)."""
+    if is_piecewise(value):
+        return piecewise_function(value, key, parameter_function)
     if isinstance(value, bool):
         raise ConfigError(key, "a number or an expression of z", f"bool {value!r}")
     if isinstance(value, (int, float)):
@@ -135,7 +140,8 @@ def parameter_function(value, key):
             return compile_expression(value)
         except ExpressionError as exc:
             raise ConfigError(key, "a number or an expression of z", str(exc)) from None
-    raise ConfigError(key, "a number or an expression of z", f"{_type_name(value)} {value!r}")
+    raise ConfigError(key, "a number, an expression of z or {piecewise: {breaks:, "
+                      "values:}}", f"{_type_name(value)} {value!r}")
 
 
 def weight_matrix(value, n, key, definite=False, allow_none=False, build=True,
@@ -403,22 +409,29 @@ def _resolve_plant(raw):
         d["parameters"] = {**MODEL_DEFAULTS[model]["parameters"], **params}
     zs = np.linspace(a, b, 2001)
     for k, v in d["parameters"].items():
-        f = parameter_function(v, f"plant.parameters.{k}")
+        # the key the user wrote: plant.L[i] for the general class
+        key = (f"plant.L[{int(k[1:]) - 1}]" if model == "general"
+               else f"plant.parameters.{k}")
+        if is_piecewise(v):
+            v = d["parameters"][k] = resolve_piecewise(v, key, (a, b))
+        f = parameter_function(v, key)
         vals = f(zs)
         if not np.all(np.isfinite(vals)):
-            raise ConfigError(f"plant.parameters.{k}", "finite values on the domain",
+            raise ConfigError(key, "finite values on the domain",
                               "inf or nan")
         if vals.min() <= 0:
             i = int(np.argmin(vals))
-            raise ConfigError(f"plant.parameters.{k}", "a positive value everywhere on "
+            raise ConfigError(key, "a positive value everywhere on "
                               f"[{a}, {b}]", f"{vals[i]:.4g} at z = {zs[i]:.4g}")
         if not (MIN_PARAMETER <= vals.min() and vals.max() <= MAX_PARAMETER):
             i = int(np.argmin(vals) if vals.min() < MIN_PARAMETER else np.argmax(vals))
-            raise ConfigError(f"plant.parameters.{k}", f"values between {MIN_PARAMETER:g} "
+            raise ConfigError(key, f"values between {MIN_PARAMETER:g} "
                               f"and {MAX_PARAMETER:g} (choose units in that range)",
                               f"{vals[i]:.4g} at z = {zs[i]:.4g}")
         if isinstance(v, (int, float)):
             d["parameters"][k] = float(v)
+    if model == "general":
+        d["L"] = [d["parameters"][f"L{i + 1}"] for i in range(len(d["L"]))]
 
     d["boundary"] = resolve_boundary(d["boundary"], model, plant_components(d),
                                      MODEL_DEFAULTS[model]["boundary"])
@@ -462,6 +475,8 @@ def _resolve_damping(raw, model, zs):
         out[kind] = {}
         for k, v in sect.items():
             key = f"plant.damping.{kind}.{k}"
+            if is_piecewise(v):
+                v = resolve_piecewise(v, key, (zs[0], zs[-1]))
             f = parameter_function(v, key)
             vals = f(zs)
             if not np.all(np.isfinite(vals)):
