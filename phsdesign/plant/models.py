@@ -191,7 +191,7 @@ def _with_boundary(pde: PortHamiltonianPDE, model: str, boundary, comps) -> Port
     plist = port_list(boundary, comps)
     terms = terminations(boundary, model, comps)
     pairs = pde.pairs
-    ports = {p.name: pairs[p.pair][0] for p in plist}
+    ports = {p.name: pairs[p.pair][0] if p.pair < len(pairs) else None for p in plist}
     outs = {p.name: p.output for p in plist}
     if model == "general":
         outs = {p.name: f"{p.name}_rate" for p in plist}
@@ -280,6 +280,31 @@ def wave(T=1.0, rho=1.0, domain=(0.0, 1.0), ports=("force",),
     from ..spec.boundary import COMPONENTS
 
     return _with_boundary(pde, "wave", boundary, COMPONENTS["wave"])
+
+
+def euler_bernoulli(rho=0.0643, EI=37.0116, domain=(0.0, 0.3), damping=None,
+                    boundary=None) -> PortHamiltonianPDE:
+    """Euler-Bernoulli beam: z1 = rho w_t (momentum), z2 = w_zz (curvature),
+    L = diag(1/rho, EI), J = [[0, -d2/dz2], [d2/dz2, 0]] (a second-order operator: not
+    of the first-order class, discretized by :mod:`phsdesign.plant.hermite`). Two
+    boundary components per end, as the Timoshenko beam's: force/velocity and
+    torque/angular velocity. ``damping``: ``{"kelvin_voigt": {"bending": tau},
+    "viscous": {"momentum": c}}``. P1 is formal (it pairs the two variables)."""
+    frho, fEI = _const_or_fn(rho), _const_or_fn(EI)
+    pde = PortHamiltonianPDE(
+        name="euler_bernoulli", variables=("momentum", "curvature"),
+        kinds=("momentum", "strain"),
+        P1=np.array([[0.0, 1.0], [1.0, 0.0]]), P0=np.zeros((2, 2)), G0=np.zeros((2, 2)),
+        L_diag=(lambda z: 1.0 / frho(z), fEI), domain=tuple(domain),
+        ports={}, output_names={}, parameters={"rho": frho, "EI": fEI},
+        damping=_damping(damping, {"bending": 1}, {"momentum": 0}),
+        terminations={"left": (), "right": ()},
+    )
+    from ..spec.boundary import COMPONENTS
+
+    return _with_boundary(pde, "euler_bernoulli",
+                          boundary or {"left": "clamped", "right": ["force", "torque"]},
+                          COMPONENTS["euler_bernoulli"])
 
 
 def general(variables, kinds, P1, P0, G0, L, domain, ports,

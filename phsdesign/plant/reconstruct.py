@@ -27,9 +27,10 @@ from .models import PortHamiltonianPDE
 
 
 def has_displacement(P) -> bool:
-    """The model defines a displacement (and the beam a rotation): timoshenko, wave."""
+    """The model defines a displacement (and the beams a rotation): timoshenko, wave,
+    euler_bernoulli."""
     pde = getattr(P, "pde", P)
-    return pde.name in ("timoshenko", "wave")
+    return pde.name in ("timoshenko", "wave", "euler_bernoulli")
 
 
 def _held(t) -> bool:
@@ -49,6 +50,10 @@ def nodes(P: PHSystem) -> np.ndarray:
     on the staggered grid; a, the nodes of the (transverse) momentum and b (the last)
     of a Galerkin model."""
     a, b = P.pde.domain
+    if P.pde.name == "euler_bernoulli":  # element boundaries and 3 points inside each
+        e = P.basis.edges
+        inner = e[:-1, None] + np.diff(e)[:, None] * np.array([0.25, 0.5, 0.75])[None, :]
+        return np.unique(np.r_[e, inner.ravel()])
     if P.basis is not None:
         z = np.sort(np.asarray(P.grid[P.pde.variables[P.pde.pairs[0][1]]], float))
         tol = 1e-12 * (b - a)
@@ -94,9 +99,16 @@ def displacement_operators(P: PHSystem) -> dict:
     """
     N, h, n = P.N, P.h, P.n
     name = P.pde.name
-    if name not in ("timoshenko", "wave"):
-        raise ValueError(f"displacement reconstruction is defined for the timoshenko and "
-                         f"wave models, not {name!r}")
+    if name not in ("timoshenko", "wave", "euler_bernoulli"):
+        raise ValueError(f"displacement reconstruction is defined for the timoshenko, "
+                         f"wave and euler_bernoulli models, not {name!r}")
+    if name == "euler_bernoulli":
+        # z2 = w_zz: phi = w_z = int z2, w = int (zeta - t) z2(t) dt (from a held end)
+        z, bas = nodes(P), P.basis
+        W, Phi = np.zeros((len(z), n)), np.zeros((len(z), n))
+        W[:, P.block(1)] = bas.integral(1, z, order=2)
+        Phi[:, P.block(1)] = bas.integral(1, z)
+        return {"w": W, "phi": Phi}
     if P.basis is not None:
         return _galerkin_displacement(P)
     S = _cumulative(N, h)
@@ -163,7 +175,10 @@ def left_motion(P: PHSystem) -> list[dict]:
     for k, t in enumerate(pde.terminations["left"]):
         if _held(t):
             continue
-        q, p = pde.pairs[k]
+        if pde.name == "euler_bernoulli":
+            q, p = 1, 0      # both components read the velocity field (value, slope)
+        else:
+            q, p = pde.pairs[k]
         sigma = float(pde.P1[q, p])
         vx, vu = np.zeros(P.n), np.zeros(P.m)
         if t.body is not None:
@@ -171,12 +186,15 @@ def left_motion(P: PHSystem) -> list[dict]:
             vx[b0 + j] = 1.0 / (sigma * np.sqrt(t.body))
         elif t.given == "flow":  # a velocity-driven port: u = sigma e_p(a)
             vu[t.port] = 1.0 / sigma
+        elif pde.name == "euler_bernoulli":  # the velocity field's value or slope at a
+            vx[P.block(0)] = P.basis.end_value(0, "left", derivative=k,
+                                               L=float(pde.L_at(0, np.array([a]))[0]))
         else:  # free or force-driven: the momentum field's co-energy at a
             vals = P.basis.values(p, np.array([a]))[0]
             vx[P.block(p)] = float(pde.L_at(p, np.array([a]))[0]) * vals
         if k == 0:
             lever = {"w": np.ones(z.size)}
-            if pde.name == "timoshenko":
+            if pde.name in ("timoshenko", "euler_bernoulli"):
                 lever["phi"] = np.zeros(z.size)
             out.append({"name": "w", "x": vx, "u": vu, "lever": lever})
         else:
@@ -211,7 +229,10 @@ def fields(P: PHSystem, x: np.ndarray, left: dict | None = None) -> dict:
     elif P.pde.name == "wave":
         out["velocity"] = out.pop("momentum_coenergy")
         out["force"] = out.pop("strain_coenergy")
-    if P.pde.name in ("timoshenko", "wave"):
+    elif P.pde.name == "euler_bernoulli":
+        out["velocity"] = out.pop("momentum_coenergy")
+        out["bending_moment"] = out.pop("curvature_coenergy")
+    if has_displacement(P):
         z = nodes(P)
         for k, M in displacement_operators(P).items():
             vals = M @ x
@@ -237,10 +258,13 @@ def static_tip_load(P: PHSystem, force: float = 0.0, torque: float = 0.0) -> np.
         return x  # rest: the equilibrium of every plant
     _, b = P.pde.domain
     name = P.pde.name
-    if name in ("timoshenko", "wave") and not left_held(P):
+    if name in ("timoshenko", "wave", "euler_bernoulli") and not left_held(P):
         raise ValueError("a static equilibrium under a tip load exists only with the left "
                          "end held (clamped/fixed): a free, pinned or driven left end lets "
                          "the loaded plant move off")
+    if name == "euler_bernoulli":  # the moment F (b - z) + torque, projected
+        x[P.block(1)] = P.basis.load(1, lambda z: force * (b - z) + torque)
+        return x
     if P.basis is not None and name in ("timoshenko", "wave"):
         # the stresses of the equilibrium, projected: J e + B u = 0 holds exactly for the
         # model (galerkin.GalerkinBasis.load), whatever the coefficients
@@ -272,6 +296,8 @@ def static_tip_deflection(pde: PortHamiltonianPDE, force: float) -> float:
         T = float(pde.parameters["T"](np.array(a)))
         EI = float(pde.parameters["EI"](np.array(a)))
         return force * Ln / T + force * Ln**3 / (3 * EI)
+    if pde.name == "euler_bernoulli":
+        return force * Ln**3 / (3 * float(pde.parameters["EI"](np.array(a))))
     if pde.name == "wave":
         return force * Ln / float(pde.parameters["T"](np.array(a)))
     raise ValueError(pde.name)

@@ -51,6 +51,8 @@ ENDS = ("left", "right")
 COMPONENTS = {
     "timoshenko": (("force", "velocity", "mass"), ("torque", "angular_velocity", "inertia")),
     "wave": (("force", "velocity", "mass"),),
+    "euler_bernoulli": (("force", "velocity", "mass"),
+                        ("torque", "angular_velocity", "inertia")),
 }
 #: Per model: condition -> per pair the co-energy that vanishes (``flow``: a velocity,
 #: held; ``effort``: a force, free). ``fixed`` and ``clamped`` mean the same everywhere.
@@ -60,6 +62,7 @@ CONDITIONS = {
                    "sliding": ("effort", "flow")},
     "wave": {"fixed": ("flow",), "clamped": ("flow",), "free": ("effort",)},
 }
+CONDITIONS["euler_bernoulli"] = CONDITIONS["timoshenko"]
 END_KEYS = ("condition", "zero", "ports", "body")
 
 

@@ -39,7 +39,7 @@ from .piecewise import is_piecewise, piecewise_function, resolve_piecewise
 from .yamlio import MAX_CONFIG_DEPTH, MAX_OVERRIDE_CHARS, YAMLLimitError, read_yaml, safe_load
 from .yamlio import dump_yaml as dump_yaml  # re-exported: the config's writer
 
-MODELS = ("timoshenko", "wave", "general")
+MODELS = ("timoshenko", "wave", "euler_bernoulli", "general")
 
 MODEL_DEFAULTS = {
     "timoshenko": {
@@ -58,6 +58,14 @@ MODEL_DEFAULTS = {
         "damping": {"kelvin_voigt": {}, "viscous": {}},
         "discretization": {"method": "staggered"},
     },
+    "euler_bernoulli": {
+        "domain": [0.0, 0.3],
+        "parameters": {"rho": 0.0643, "EI": 37.0116},
+        "boundary": {"left": "clamped", "right": ["force", "torque"]},
+        "n_c": 80,
+        "damping": {"kelvin_voigt": {}, "viscous": {}},
+        "discretization": {"method": "spectral", "mass": "consistent"},
+    },
     "general": {
         "domain": [0.0, 1.0],
         "parameters": {},
@@ -67,8 +75,9 @@ MODEL_DEFAULTS = {
         "discretization": {"method": "staggered"},
     },
 }
-MODEL_PORTS = {"timoshenko": ("force", "torque"), "wave": ("force",)}
-N_VARIABLES = {"timoshenko": 4, "wave": 2}
+MODEL_PORTS = {"timoshenko": ("force", "torque"), "wave": ("force",),
+               "euler_bernoulli": ("force", "torque")}
+N_VARIABLES = {"timoshenko": 4, "wave": 2, "euler_bernoulli": 2}
 
 DEFAULTS = {
     "name": None,
@@ -100,6 +109,7 @@ DAMPING_KEYS = {
     "timoshenko": {"kelvin_voigt": ("shear", "bending"),
                    "viscous": ("momentum", "angular_momentum")},
     "wave": {"kelvin_voigt": ("strain",), "viscous": ("momentum",)},
+    "euler_bernoulli": {"kelvin_voigt": ("bending",), "viscous": ("momentum",)},
 }
 GENERAL_ONLY = ("variables", "kinds", "P1", "P0", "G0", "L")
 #: Sizes the discretization handles in floating point: a domain length and parameter
@@ -436,8 +446,17 @@ def _resolve_plant(raw):
     d["boundary"] = resolve_boundary(d["boundary"], model, plant_components(d),
                                      MODEL_DEFAULTS[model]["boundary"])
     d["damping"] = _resolve_damping(raw.get("damping"), model, zs)
-    d["discretization"] = resolve_discretization(raw.get("discretization"))
+    d["discretization"] = resolve_discretization(
+        raw.get("discretization", MODEL_DEFAULTS[model]["discretization"]))
+    rd = raw.get("discretization")
+    if model == "euler_bernoulli" and not (isinstance(rd, dict) and "mass" in rd):
+        d["discretization"]["mass"] = "consistent"   # its C1 space has no lumped mass
     if d["discretization"]["method"] == "staggered":
+        if model == "euler_bernoulli":
+            raise ConfigError("plant.discretization", "fem or spectral for the "
+                              "Euler-Bernoulli beam (the staggered grid is the paper's "
+                              "scheme for first-order operators; this one is second "
+                              "order)", "'staggered'")
         check_staggered_boundary(d)
 
     nv = n_variables(d)
@@ -748,6 +767,9 @@ def build_pde(plant: dict):
                                  **fns)
     if plant["model"] == "wave":
         return models.wave(domain=plant["domain"], damping=damping, boundary=bnd, **fns)
+    if plant["model"] == "euler_bernoulli":
+        return models.euler_bernoulli(domain=plant["domain"], damping=damping,
+                                      boundary=bnd, **fns)
     return models.general(
         plant["variables"], plant["kinds"], plant["P1"], plant["P0"], plant["G0"],
         [fns[f"L{i + 1}"] for i in range(len(plant["variables"]))], plant["domain"],
@@ -797,7 +819,13 @@ def build_plant(cfg: dict, n_c: int | None = None, sparse: bool = False):
     n_c = check_plant_size(plant, plant["n_c"] if n_c is None else n_c, key,
                            integral_float=True)
     disc = resolve_discretization(plant.get("discretization"))
-    if disc["method"] == "staggered":
+    if plant["model"] == "euler_bernoulli":
+        from ..plant import hermite
+
+        P = hermite.discretize(build_pde(plant), n_c // nv, method=disc["method"],
+                               degree=disc.get("degree"), mass=disc.get("mass"),
+                               sparse=sparse)
+    elif disc["method"] == "staggered":
         P = discretize(build_pde(plant), n_c // nv, sparse=sparse)
     else:
         P = galerkin.discretize(build_pde(plant), n_c // nv, method=disc["method"],
