@@ -4,12 +4,17 @@ A refined discretization shares the scheme's dispersion error, so it is not the 
 beam. Here the plant is the exact frequency-domain model of
 :mod:`phsdesign.plant.exact`, and:
 
-- **open-loop spectrum**: the zeros of chi(s). Lossless plants: chi(jw) is real
+- **open-loop spectrum**: the zeros of chi(s), for every boundary of
+  ``plant.boundary`` (held, free, driven, rigid bodies, at either end). Lossless plants:
+  chi(jw) is real
   (:meth:`~phsdesign.plant.exact.ExactPlant.char_normalized`), its sign changes on a grid
   are refined by the Illinois method to 1e-14 relative. Damped plants: the lossless roots
   followed by Muller's method while the damping grows from 0 to its value (a homotopy
   in 8 steps). Either way the argument principle on rectangles along the band proves that
-  no zero is missing (:mod:`phsdesign.analysis.pde_spectrum`).
+  no zero is missing (:mod:`phsdesign.analysis.pde_spectrum`). Eigenvalues at s = 0
+  (rigid-body modes of free ends, or static strains locked in by held ones) come first,
+  as frequency 0 (``zero_roots`` in the summary); they have no relative error and the
+  comparisons below leave them out.
 - **convergence**: the discretized plant's eigenvalues at several sizes against the exact
   ones, with the observed order (2 for the staggered grid).
 - **validity range**: the relative error of the design model's G(s) against the exact
@@ -173,15 +178,18 @@ def match(ref: np.ndarray, approx: np.ndarray) -> np.ndarray:
 def convergence_table(cfg: dict, exact: np.ndarray, sizes, modes: int = 5,
                       lossless: bool = True) -> dict:
     """The discretized plant's lowest eigenvalues at ``sizes`` against the exact ones:
-    relative errors and the observed order log(e_i / e_i+1) / log(h_i / h_i+1)."""
+    relative errors and the observed order log(e_i / e_i+1) / log(h_i / h_i+1). The
+    eigenvalues at s = 0 (rigid-body modes, static strains) have no relative error:
+    the table compares the lowest nonzero ones."""
     from ..spec import config as config_mod
 
-    ref = exact[:modes]
+    exact = np.asarray(exact)
+    ref = exact[exact != 0][:modes]
     rows, hs = [], []
     for n in sizes:
         Ph = config_mod.build_plant(cfg, n)
         ev = np.linalg.eigvals(Ph.A)
-        ev = ev[ev.imag > 0]
+        ev = ev[ev.imag >= 0]  # with the real ones (a damped rigid mode, s = -c/rho)
         got = match(ref, ev)
         err = np.abs(got - ref) / np.abs(ref)
         hs.append(Ph.h)
@@ -393,7 +401,7 @@ def exact(target, config=None, overrides=(), omega=None, band: float | None = No
                           "controller is verified on discretized plants: phsdesign verify)",
                           f"a discrete controller with dt = {ctrl.dt:g} s")
     if ctrl is not None:
-        check_ports(ctrl, cfg["plant"]["boundary"]["right"],
+        check_ports(ctrl, config_mod.plant_ports(cfg["plant"]),
                     "--config" if config is not None else "plant")
     P = exact_plant(cfg)
     model = design_model(src, cfg, config, overrides)
@@ -520,7 +528,9 @@ def design_loop_distance(poles, model, ctrl, modes: int = DESIGN_LOOP_POLES) -> 
 
     if poles.size == 0 or model is None or model.m != ctrl.m or ctrl.discrete:
         return None
-    up = poles[poles.imag >= 0]
+    up = poles[(poles.imag >= 0) & (poles != 0)]
+    if up.size == 0:
+        return None
     ref = up[np.argsort(np.abs(up))][:modes]
     ev = np.linalg.eigvals(closed_loop(model, ctrl)[0])
     got = match(ref, ev)
@@ -533,6 +543,7 @@ def design_loop_distance(poles, model, ctrl, modes: int = DESIGN_LOOP_POLES) -> 
 def _closed_convergence(poles, refined, modes: int = 4) -> dict | None:
     """The lowest closed-loop PDE poles against the refined discretizations' nearest
     eigenvalues: relative errors and observed order (the sizes double)."""
+    poles = poles[poles != 0]
     if poles.size == 0 or not refined:
         return None
     ref = poles[np.argsort(np.abs(poles))][:modes]

@@ -14,6 +14,13 @@
   missing (:func:`certify`); where a count exceeds the zeros found, a deflated Muller
   search finds the missing ones. :func:`decay_law` fits the damping of the closed-loop
   poles at high frequency.
+- Zeros at s = 0 (rigid-body modes of free ends; static strains that ends holding a
+  flow lock in): their number comes from the plant at s = 0 exactly
+  (:meth:`~phsdesign.plant.exact.ExactPlant.zero_order`); they are not searched (no
+  sign change on w > 0, no relative convergence of Muller at 0) but listed first among
+  the roots, each as often as its multiplicity, with a zero error estimate, and counted
+  by the first rectangle, whose lower edge passes below s = 0: the count confirms the
+  multiplicity. Root searches near 0 work on chi(s) / s^k (deflated).
 
 :mod:`phsdesign.analysis.exact` (the ``exact`` command) and ``verify --exact`` use this.
 """
@@ -36,6 +43,11 @@ from . import zeros as Z
 CHUNK = 24
 #: Muller tolerance (relative step).
 ROOT_RTOL = 1e-13
+#: :func:`axis_roots`: grid points below its first step (geometric), points of each
+#: finer pass about a suspicious minimum of |chi(jw)| and the passes.
+LOW_POINTS = 40
+PAIR_POINTS = 64
+PAIR_DEPTH = 3
 
 
 @dataclass(frozen=True)
@@ -52,6 +64,9 @@ class ZeroSet:
     #: the segments) or the Richardson estimate (varying coefficients)
     error_estimate: np.ndarray | None = None
     seconds: float = 0.0
+    #: how many of ``roots`` are exactly 0 (listed first): :meth:`~phsdesign.plant.
+    #: exact.ExactPlant.zero_order`
+    zeros: int = 0
 
     @property
     def certified(self) -> bool:
@@ -71,7 +86,7 @@ class ZeroSet:
                 "certified": self.certified, "region": self.region,
                 "rectangles": [{**c.summary(), "found": f}
                                for c, f in zip(self.counts, self.found, strict=False)],
-                "seconds": self.seconds}
+                "zero_roots": int(self.zeros), "seconds": self.seconds}
 
 
 def _rectangles(roots, w_max, re_lo, re_hi):
@@ -144,15 +159,25 @@ def deflated_search(logf, rect, known, w_max, k: int = 9):
 
 
 def certify(logf, roots, w_max, rate=None, reseed=True, re_lo=None, re_hi=None,
-            rounds: int = 3, logf_for=None):
+            rounds: int = 3, logf_for=None, zeros: int = 0):
     """Counts on rectangles along the band; where a count exceeds the roots found, a
     deflated Muller search (:func:`deflated_search`) looks for the missing ones.
 
     ``logf_for(rect)``, when given, is the function counted on that rectangle (varying
     coefficients: the Magnus product with the segments its highest frequency needs,
     not those of the top of the band; an entire function of s like the other, within
-    the Magnus error of it, and the rectangles' edges keep clear of the roots)."""
+    the Magnus error of it, and the rectangles' edges keep clear of the roots).
+
+    ``zeros``: the multiplicity of the zero at s = 0 (module docstring): that many
+    zeros are counted as found in the first rectangle and deflated in the searches, and
+    lead the returned roots (``roots`` itself holds the others)."""
     roots = np.asarray(roots, complex)
+    roots = roots[roots != 0]
+    at0 = np.zeros(int(zeros), complex)
+
+    def with0(r):
+        return np.concatenate([at0, r]) if at0.size else r
+
     band = roots[(roots.imag >= 0) & (roots.imag <= w_max)]
     scale = max(w_max, 1.0)
     if re_lo is None:
@@ -162,24 +187,50 @@ def certify(logf, roots, w_max, rate=None, reseed=True, re_lo=None, re_hi=None,
         re_hi = 0.005 * scale
     re_lo = _edge_clear(band, re_lo, abs(re_lo) + 0.005 * scale, -1.0)
     for _ in range(rounds + 1):
-        band = roots[(roots.imag >= 0) & (roots.imag <= w_max)]
+        band = with0(roots[(roots.imag >= 0) & (roots.imag <= w_max)])
         rects, eta = _rectangles(band, w_max, re_lo, re_hi)
-        counts = [Z.argument_count(logf if logf_for is None else logf_for(r), r, rate=rate)
+        counts = [Z.argument_count(logf if logf_for is None else logf_for(r), r,
+                                   rate=_near_roots_rate(rate, with0(roots), r))
                   for r in rects]
-        found = [_found_in(roots, r, eta) for r in rects]
+        found = [_found_in(with0(roots), r, eta) for r in rects]
         short = [r for r, c, f in zip(rects, counts, found, strict=True)
                  if c.certified and c.count > f]
         if not short or not reseed:
             break
+        allr = with0(roots)
         new = np.concatenate([deflated_search(
-            logf, r, roots[(roots.real > r[0]) & (roots.real < r[1])
-                           & (roots.imag > r[2] - 0.1 * (r[3] - r[2]))
-                           & (roots.imag < r[3] + 0.1 * (r[3] - r[2]))], w_max)
+            logf, r, allr[(allr.real > r[0]) & (allr.real < r[1])
+                          & (allr.imag > r[2] - 0.1 * (r[3] - r[2]))
+                          & (allr.imag < r[3] + 0.1 * (r[3] - r[2]))], w_max)
             for r in short])
-        roots = Z.dedupe(np.concatenate([roots, new]))
+        roots = Z.dedupe(np.concatenate([roots, new[new != 0]]))
     band = roots[(roots.imag >= 0) & (roots.imag <= w_max)]
-    band = band[np.argsort(band.imag, kind="stable")]
+    band = with0(band[np.argsort(band.imag, kind="stable")])
     return band, counts, found
+
+
+def _near_roots_rate(rate, roots, rect):
+    """``rate`` plus sum 1 / |s - r| over the known roots r in and near ``rect``: the
+    part of |d log f / ds| = |sum 1 / (s - r) + ...| that the plant's bound (an average
+    over the waves) does not see where an edge passes close to roots. Without it two
+    roots a little apart near an edge (two branches' modes, a lossless strip a quarter
+    of the smallest spacing wide) turn arg f by 2 pi between two first samples, which
+    the unwrapping takes for 0 (the refined second pass then disagrees: uncertified)."""
+    x0, x1, y0, y1 = rect
+    pad = 0.1 * (y1 - y0)
+    near = roots[(roots.real > x0 - pad) & (roots.real < x1 + pad)
+                 & (roots.imag > y0 - pad) & (roots.imag < y1 + pad)]
+    if near.size == 0:
+        return rate
+    # conjugates of roots just above the real axis count too (the first rectangle)
+    near = np.concatenate([near, np.conj(near[(near.imag > 0) & (near.imag < pad)])])
+
+    def out(s):
+        s = np.atleast_1d(np.asarray(s, complex))
+        extra = (1.0 / np.maximum(np.abs(s[:, None] - near[None, :]), 1e-300)).sum(axis=1)
+        return extra if rate is None else np.asarray(rate(s), float) + extra
+
+    return out
 
 
 def roundoff(logf_other, roots) -> np.ndarray:
@@ -199,6 +250,10 @@ def _grid_seeds(rect, k: int = 7):
 
 
 def _refine(logf, seeds, w_max):
+    seeds = np.asarray(seeds, complex)
+    seeds = seeds[seeds != 0]  # Muller's relative steps do not start at 0 (zeros there:
+    if seeds.size == 0:        # zero_order, module docstring)
+        return seeds
     m = Z.muller(logf, seeds, rtol=ROOT_RTOL)
     r = m.roots[m.converged & np.isfinite(m.roots)]
     r = np.where(np.abs(r.imag) < 1e-12 * np.abs(r), r.real + 0j, r)
@@ -209,14 +264,36 @@ def _refine(logf, seeds, w_max):
 
 def axis_roots(P: ExactPlant, w_max: float, segments=None, points: int | None = None):
     """Lossless plant: the zeros of chi(jw) in (0, w_max] by sign changes of the real
-    function chi(jw) / prod |det R_k| and the Illinois method."""
+    function chi(jw) / prod |det R_k| and the Illinois method (w > 0: the zeros at s = 0
+    are :meth:`~phsdesign.plant.exact.ExactPlant.zero_order`'s). The grid: uniform with
+    about 8 points per turn of the phase bound, geometric below its first step, and
+    refined about each minimum of |chi| that may hide two close zeros
+    (:func:`~phsdesign.analysis.zeros.hidden_pairs`)."""
     def g(w):
         return P.char_normalized(1j * np.atleast_1d(w), segments).real
 
     rate = float(P.phase_rate(np.array([1j * w_max]))[0]) * w_max
     n = points or int(min(max(2000, 8 * rate), 400_000))
-    grid = np.linspace(w_max / n, w_max, n)
-    return Z.bracket_real(g, grid)
+    # below the first step, geometric down to a thousandth of it: a heavy end body
+    # pulls the lowest mode far below the spacing of the others
+    grid = np.concatenate([np.geomspace(1e-3 * w_max / n, w_max / n, LOW_POINTS)[:-1],
+                           np.linspace(w_max / n, w_max, n)])
+    v = g(grid)
+    # two zeros closer than the step (the modes of two branches, or of a body and the
+    # beam, nearly crossing) give no sign change: the cells about each suspicious
+    # minimum of |chi| are sampled again, finer, a few levels deep
+    for _ in range(PAIR_DEPTH):
+        idx = Z.hidden_pairs(grid, v)
+        if idx.size == 0:
+            break
+        fine = np.concatenate([np.linspace(grid[i - 1], grid[i + 1], PAIR_POINTS + 2)[1:-1]
+                               for i in idx])
+        fine = np.setdiff1d(fine, grid)
+        grid = np.concatenate([grid, fine])
+        v = np.concatenate([v, g(fine)])
+        order = np.argsort(grid, kind="stable")
+        grid, v = grid[order], v[order]
+    return Z.bracket_real(g, grid, values=v)
 
 
 def _axis_real(P: ExactPlant, w_max: float) -> bool:
@@ -233,36 +310,57 @@ def plant_spectrum(P: ExactPlant, w_max: float, seeds=None, steps: int = 8) -> Z
     docstring). For varying coefficients the roots at K and 2K segments are
     extrapolated (16 l_2K - l_K) / 15 with the estimate |l_2K - l_K| / 15."""
     t0 = time.perf_counter()
+    k0 = P.zero_order()
     if P.constant:
         roots, counts, found, method = _plant_roots(P, w_max, None, seeds, steps)
         P2 = P.with_split(2)
-        est = roundoff(lambda s: P2.log_char(s), roots)
+        est = np.zeros(roots.size)
+        nz = roots != 0
+        est[nz] = roundoff(lambda s: P2.log_char(s), roots[nz])
     else:
         K = P.band_segments(w_max)
         # the roots at K only serve the extrapolation: the count is made once, at 2K
         r1, *_ = _plant_roots(P, w_max, K, seeds, steps, count=False)
         r2, counts, found, method = _plant_roots(P, w_max, 2 * K, r1, steps)
+        at0, r2 = r2[r2 == 0], r2[r2 != 0]
         # a root the count added at 2K gets its K partner from itself
         near = np.array([np.abs(r1 - z).min() if r1.size else np.inf for z in r2])
         lone = r2[near > 1e-6 * np.maximum(np.abs(r2), 1.0)]
         if lone.size:
-            extra = _refine(lambda s: P.log_char(s, K), lone, 1.1 * w_max)
+            extra = _refine(_deflated(lambda s: P.log_char(s, K), k0), lone, 1.1 * w_max)
             r1 = np.concatenate([r1, extra])
         r1m = np.array([r1[np.argmin(np.abs(r1 - z))] if r1.size else np.nan for z in r2])
-        roots = (RICHARDSON * r2 - r1m) / (RICHARDSON - 1.0)
-        est = np.abs(r2 - r1m) / (RICHARDSON - 1.0)
+        roots = np.concatenate([at0, (RICHARDSON * r2 - r1m) / (RICHARDSON - 1.0)])
+        est = np.concatenate([np.zeros(at0.size), np.abs(r2 - r1m) / (RICHARDSON - 1.0)])
         method += f", Magnus K = {K} and {2 * K} + Richardson"
-    return ZeroSet(roots, counts, found, w_max, method, est, time.perf_counter() - t0)
+    return ZeroSet(roots, counts, found, w_max, method, est, time.perf_counter() - t0,
+                   zeros=int(np.count_nonzero(roots == 0)))
+
+
+def _deflated(logf, k0: int):
+    """log (f(s) / s^k0): the function without its zeros at s = 0 (root searches)."""
+    if not k0:
+        return logf
+    return lambda s: logf(s) - k0 * np.log(np.atleast_1d(np.asarray(s, complex)))
+
+
+def _with_zeros(rate, k0: int):
+    """A phase-rate bound with the zeros at 0 added (|d log s^k0 / ds| = k0 / |s|)."""
+    if not k0:
+        return rate
+    return lambda s: rate(s) + k0 / np.maximum(np.abs(np.atleast_1d(s)), 1e-300)
 
 
 def _plant_roots(P, w_max, segments, seeds, steps, count: bool = True):
     """Roots with Im in [0, w_max] at ``segments`` (None: constant coefficients); with
-    ``count``, certified by :func:`certify` (which may add roots)."""
+    ``count``, certified by :func:`certify` (which may add roots; the zeros at s = 0
+    lead the roots it returns). Without ``count``: the roots other than 0."""
+    k0 = P.zero_order()
+
     def logf(s):
         return P.log_char(s, segments)
 
-    def rate(s):
-        return P.phase_rate(s)
+    rate = _with_zeros(P.phase_rate, k0)
 
     if _axis_real(P, w_max):
         roots = 1j * axis_roots(P, w_max, segments)
@@ -279,18 +377,26 @@ def _plant_roots(P, w_max, segments, seeds, steps, count: bool = True):
                 roots = 1j * axis_roots(L, 1.1 * w_max, segments)
             else:
                 roots = np.asarray(_discrete_seeds(P, w_max), complex)
+                roots = roots[np.abs(roots) > 1e-9 * w_max]
+            # zeros at 0 of the lossless plant that damping moves (a viscous force on a
+            # rigid motion): seeded just left of 0, on chi / s^k deflated by the rest
+            moved = max(L.zero_order() - k0, 0)
+            roots = np.concatenate([roots, -1e-3 * w_max * (1.0 + np.arange(moved))
+                                    + 1e-6j * w_max])
             for a in np.linspace(0.0, 1.0, steps + 1)[1:]:
                 Pa = P.scaled(a)
-                roots = _refine(lambda s, Pa=Pa: Pa.log_char(s, segments), roots, 1.1 * w_max)
+                roots = _refine(_deflated(lambda s, Pa=Pa: Pa.log_char(s, segments),
+                                          Pa.zero_order()), roots, 1.1 * w_max)
         else:
-            roots = _refine(logf, np.asarray(seeds, complex), 1.1 * w_max)
+            roots = _refine(_deflated(logf, k0), np.asarray(seeds, complex), 1.1 * w_max)
         re_lo = re_hi = None
 
     if not count:
         return roots, None, None, method
     roots, counts, found = certify(logf, roots, w_max, rate=rate, re_lo=re_lo, re_hi=re_hi,
                                    logf_for=_segments_for(P, w_max, segments,
-                                                          lambda K: (lambda s: P.log_char(s, K))))
+                                                          lambda K: (lambda s: P.log_char(s, K))),
+                                   zeros=k0)
     return roots, counts, found, method
 
 
@@ -312,12 +418,16 @@ def _segments_for(P: ExactPlant, w_max: float, segments, make):
 
 
 def _discrete_seeds(P: ExactPlant, w_max: float):
-    """Eigenvalues of a discretization fine enough at w_max (k h <= 0.5)."""
+    """Eigenvalues of a discretization fine enough at w_max (k h <= 0.5): the staggered
+    grid for the paper's boundary, linear finite elements for the others."""
+    from ..plant import galerkin
     from ..plant.discretize import discretize
 
     k = np.abs(np.linalg.eigvals(P.M(np.array([1j * w_max]), [0.5 * (P.a + P.b)])[0, 0]).imag)
     N = int(min(max(20, np.ceil(k.max() * P.length / 0.5)), 600))
-    ev = np.linalg.eigvals(discretize(P.pde, N).A)
+    A = (discretize(P.pde, N) if P.pde.paper_boundary else
+         galerkin.discretize(P.pde, N, method="fem", degree=1)).A
+    ev = np.linalg.eigvals(A.toarray() if hasattr(A, "toarray") else A)
     return ev[(ev.imag >= 0) & (ev.imag <= 1.1 * w_max)]
 
 
@@ -352,6 +462,7 @@ def closed_loop_poles(P: ExactPlant, ctrl: Controller, w_max: float, seeds=(),
     fr = controller_response(ctrl, [1j * w_max * 1e-3, 1j * w_max,
                                     -0.01 * w_max + 0.5j * w_max], eig)
     seg = None if P.constant else 2 * P.base_segments(np.array([1j * w_max]))
+    k0 = closed_zero_order(P, ctrl, fr, lam_c)
 
     def logf(s):
         return P.log_char_closed(s, fr, lam_c, seg)
@@ -367,14 +478,36 @@ def closed_loop_poles(P: ExactPlant, ctrl: Controller, w_max: float, seeds=(),
     sd = [np.asarray(seeds, complex).ravel(), ol, lam_c * (1 + 1e-7) + 1e-7j * np.abs(lam_c)]
     sd = np.concatenate(sd)
     sd = sd[(sd.imag >= -1e-9 * np.abs(sd)) & (sd.imag <= 1.1 * w_max)]
-    roots = _refine(logf, sd, w_max)
-    roots, counts, found = certify(logf, roots, w_max, rate=rate, logf_for=_segments_for(
-        P, w_max, seg, lambda K: (lambda s: P.log_char_closed(s, fr, lam_c, K))))
+    if np.any(ol == 0):  # the open loop's zeros at 0 (rigid motions): just left of 0
+        sd = np.concatenate([sd, -1e-3 * w_max * (1.0 + np.arange(int(np.sum(ol == 0))))
+                             + 1e-6j * w_max])
+    roots = _refine(_deflated(logf, k0), sd, w_max)
+    roots, counts, found = certify(logf, roots, w_max, rate=_with_zeros(rate, k0),
+                                   logf_for=_segments_for(
+        P, w_max, seg, lambda K: (lambda s: P.log_char_closed(s, fr, lam_c, K))), zeros=k0)
     method = "Muller from refined closed loops, exact open-loop roots and controller poles"
     P2 = P.with_split(2)
-    est = roundoff(lambda s: P2.log_char_closed(s, fr, lam_c, None if seg is None else 2 * seg),
-                   roots)
-    return ZeroSet(roots, counts, found, w_max, method, est, time.perf_counter() - t0)
+    est = np.zeros(roots.size)
+    nz = roots != 0
+    est[nz] = roundoff(lambda s: P2.log_char_closed(s, fr, lam_c,
+                                                    None if seg is None else 2 * seg),
+                       roots[nz])
+    return ZeroSet(roots, counts, found, w_max, method, est, time.perf_counter() - t0,
+                   zeros=int(np.count_nonzero(roots == 0)))
+
+
+def closed_zero_order(P: ExactPlant, ctrl: Controller, fr, lam_c) -> int:
+    """The closed loop's eigenvalues at s = 0 (say a rigid motion the controller leaves
+    alone): :meth:`~phsdesign.plant.exact.ExactPlant.zero_order` with the rows
+    B + E G_c(0) C. 0 when the controller itself has a pole at 0 (G_c(0) is infinite;
+    a closed-loop zero there is then left to the counts, which find it missing)."""
+    if lam_c.size and np.min(np.abs(lam_c)) == 0:
+        return 0
+    with np.errstate(all="ignore"):
+        Gc0 = np.asarray(fr(np.zeros(1, complex)))[0]
+    if not np.all(np.isfinite(Gc0)):
+        return 0
+    return P.zero_order(Gc0)
 
 
 #: A decay law is a fit that means something only on this many poles at least, over a

@@ -10,7 +10,8 @@ part is arg f up to multiples of 2 pi).
   once. It needs only ratios f(x_i) / f(x_2) = exp(log f(x_i) - log f(x_2)), which stay
   finite.
 - :func:`bracket_real`: sign changes of a real function on a grid, refined by the
-  Illinois variant of regula falsi (vectorized over the brackets).
+  Illinois variant of regula falsi (vectorized over the brackets);
+  :func:`hidden_pairs` refines a grid where two close zeros may hide between samples.
 - :func:`argument_count`: the argument principle on a rectangle, N = (1 / 2 pi) times the
   change of arg f along the boundary, with the boundary sampled adaptively until every
   step changes arg f by less than ``MAX_STEP`` (and log |f| by less than one), so that
@@ -97,11 +98,12 @@ def muller(logf, z0, rtol: float = 1e-13, maxiter: int = 60, spread: float = 1e-
     return MullerResult(x2, conv, its, step)
 
 
-def bracket_real(g, grid, rtol: float = 1e-14, maxiter: int = 200):
+def bracket_real(g, grid, rtol: float = 1e-14, maxiter: int = 200, values=None):
     """The zeros of the real function ``g`` (vectorized) at its sign changes on the
-    ascending ``grid``, each refined by the Illinois method to ``rtol`` relative."""
+    ascending ``grid``, each refined by the Illinois method to ``rtol`` relative.
+    ``values``: g on the grid, when known already."""
     grid = np.asarray(grid, float)
-    v = g(grid)
+    v = g(grid) if values is None else np.asarray(values, float)
     exact = grid[v == 0.0]
     sc = np.flatnonzero(np.sign(v[:-1]) * np.sign(v[1:]) < 0)
     a, b = grid[sc].copy(), grid[sc + 1].copy()
@@ -124,6 +126,29 @@ def bracket_real(g, grid, rtol: float = 1e-14, maxiter: int = 200):
         a[i[zero]] = c[zero]
         b[i[zero]] = c[zero]
     return np.sort(np.concatenate([exact, 0.5 * (a + b)]))
+
+
+def hidden_pairs(grid, values) -> np.ndarray:
+    """Indices i of the grid's interior local minima of |v| with no sign change on
+    either side whose parabola through the three samples comes near zero (its vertex
+    below a quarter of |v_i|): where two zeros closer than the grid step may hide,
+    without a sign change between samples."""
+    x, v = np.asarray(grid, float), np.asarray(values, float)
+    if x.size < 3:
+        return np.zeros(0, int)
+    a = np.abs(v)
+    i = np.flatnonzero((a[1:-1] < a[:-2]) & (a[1:-1] < a[2:])
+                       & (v[:-2] * v[1:-1] > 0) & (v[1:-1] * v[2:] > 0)) + 1
+    if i.size == 0:
+        return i
+    x0, x1, x2 = x[i - 1], x[i], x[i + 1]
+    y0, y1, y2 = a[i - 1], a[i], a[i + 1]
+    d01, d12 = (y1 - y0) / (x1 - x0), (y2 - y1) / (x2 - x1)
+    c2 = (d12 - d01) / (x2 - x0)
+    slope = d01 + c2 * (x1 - x0)
+    with np.errstate(all="ignore"):
+        vertex = np.where(c2 > 0, y1 - slope ** 2 / (4.0 * c2), y1)
+    return i[vertex < 0.25 * y1]
 
 
 @dataclass(frozen=True)
