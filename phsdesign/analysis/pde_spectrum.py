@@ -425,8 +425,14 @@ def _discrete_seeds(P: ExactPlant, w_max: float):
 
     k = np.abs(np.linalg.eigvals(P.M(np.array([1j * w_max]), [0.5 * (P.a + P.b)])[0, 0]).imag)
     N = int(min(max(20, np.ceil(k.max() * P.length / 0.5)), 600))
-    A = (discretize(P.pde, N) if P.pde.paper_boundary else
-         galerkin.discretize(P.pde, N, method="fem", degree=1)).A
+    pde = P.source_pde
+    if pde.name == "euler_bernoulli":
+        from ..plant import hermite
+
+        A = hermite.discretize(pde, 2 * ((N + 1) // 2), method="fem", degree=2).A
+    else:
+        A = (discretize(pde, N) if pde.paper_boundary else
+             galerkin.discretize(pde, N, method="fem", degree=1)).A
     ev = np.linalg.eigvals(A.toarray() if hasattr(A, "toarray") else A)
     return ev[(ev.imag >= 0) & (ev.imag <= 1.1 * w_max)]
 

@@ -114,7 +114,8 @@ def exact_cmd(
                if est is not None else "") + ": "
             + ("stable in the band" if res.stable_in_band else
                "not certified" if not cl.certified else
-               "NOT stable in the band" if cl.roots.real.max() >= 0 else
+               "NOT stable in the band" if (cl.roots.real - (
+                   0.0 if cl.error_estimate is None else cl.error_estimate)).max() > 0 else
                "undetermined (a pole within its error estimate of the axis)"))
         dl = res.design_loop
         if dl is not None:

@@ -43,7 +43,7 @@ def _exact_abscissa_text(e: dict) -> str:
         text += f", every pole's Re + estimate <= {bound:+.3e}"
     verdict = ("stable in the band" if e.get("stable_in_band") else
                "not certified" if not e.get("certified") else
-               "NOT stable in the band" if a >= 0 else
+               "NOT stable in the band" if a - (est or 0.0) > 0 else
                "undetermined (a pole within its error estimate of the axis)")
     return f"{text} ({verdict})"
 

@@ -116,7 +116,7 @@ import scipy.linalg as sla
 from ..errors import ConfigError
 from ..numerics import expm_2x2
 from ..numerics import expm_stack as expm
-from .models import PortHamiltonianPDE
+from .models import PortHamiltonianPDE, first_order_form
 
 EPS = np.finfo(float).eps
 #: Cap of the Magnus segments (varying coefficients): a band of about 2e4 wavelengths.
@@ -245,6 +245,10 @@ class ExactPlant:
     """
 
     def __init__(self, pde: PortHamiltonianPDE, segments: int | None = None):
+        #: the plant as given; ``pde`` is its first-order form (the Euler-Bernoulli
+        #: beam's, :func:`~phsdesign.plant.models.first_order_form`)
+        self.source_pde = pde
+        pde = first_order_form(pde)
         self.pde = pde
         self.alpha = 1.0  # scale of all damping (G0, Kelvin-Voigt, viscous): scaled()
         self.split = 1    # constant coefficients: segments per growth segment: split()

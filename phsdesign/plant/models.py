@@ -307,6 +307,36 @@ def euler_bernoulli(rho=0.0643, EI=37.0116, domain=(0.0, 0.3), damping=None,
                           COMPONENTS["euler_bernoulli"])
 
 
+def first_order_form(pde: PortHamiltonianPDE) -> PortHamiltonianPDE:
+    """The plant as a first-order system of the class (Sys:Plant) in its co-energies,
+    for the exact solution in zeta (:mod:`phsdesign.plant.exact`): the plant itself,
+    except the Euler-Bernoulli beam, whose second-order operator becomes, in
+    e = (v, v_z, F, M) with F = -M_z the shear force,
+
+        v' = v_z,  v_z' = s M / EI,  F' = s rho v,  M' = -F,
+
+    i.e. P1 pairing F with v and M with v_z (sigma = 1, the beam's port signs), P0 the
+    skew coupling of v_z and F, and L = diag(1/rho, inf, inf, EI): the two components
+    without energy are constraints (their 1/L is 0). Kelvin-Voigt damping on the
+    bending multiplies EI by (1 + tau s), viscous damping on the momentum adds to G0."""
+    if pde.name != "euler_bernoulli":
+        return pde
+    rho, EI = pde.parameters["rho"], pde.parameters["EI"]
+    inf = (lambda z: np.full(np.shape(z), np.inf))
+    P1 = np.array([[0, 0, 1, 0], [0, 0, 0, 1], [1, 0, 0, 0], [0, 1, 0, 0]], float)
+    P0 = np.array([[0, 0, 0, 0], [0, 0, 1, 0], [0, -1, 0, 0], [0, 0, 0, 0]], float)
+    damp = pde.damping or {}
+    return replace(pde, name="euler_bernoulli_first_order",
+                   variables=("velocity", "angular_velocity", "shear_force",
+                              "bending_moment"),
+                   kinds=("momentum", "momentum", "strain", "strain"),
+                   P1=P1, P0=P0, G0=np.zeros((4, 4)),
+                   L_diag=(lambda z: 1.0 / np.asarray(rho(z), float), inf, inf, EI),
+                   damping={"kelvin_voigt": {3: f for f in
+                                             (damp.get("kelvin_voigt") or {}).values()},
+                            "viscous": {0: f for f in (damp.get("viscous") or {}).values()}})
+
+
 def general(variables, kinds, P1, P0, G0, L, domain, ports,
             boundary=None) -> PortHamiltonianPDE:
     """A plant of the general class (Sys:Plant) from user-given matrices.
