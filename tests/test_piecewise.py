@@ -139,3 +139,36 @@ def test_robust_scales_each_segment():
         s = R.draw(cfg, R.RobustSpec(samples=2, spread=0.3, profile=profile), 1)
         pde = config_mod.build_pde(R.sample_config(cfg, s)["plant"])
         assert pde.breaks == (0.5,)
+
+
+def test_exact_integrates_segment_by_segment():
+    """The exact plant of the two-material string: each segment constant, propagated
+    exactly, so its eigenfrequencies are the transfer-matrix roots to round-off; with a
+    varying segment (a taper on one side) it agrees with the spectral model per segment
+    (converged: 80 and 160 states agree to 1e-12)."""
+    from phsdesign.analysis.exact import plant_spectrum
+    from phsdesign.plant.exact import exact_plant
+
+    cfg = config_mod.resolve({"plant": {"model": "wave", "discretization": "fem", "n_c": 40,
+                                        "parameters": {"rho": STEP}}})
+    E = exact_plant(cfg)
+    assert E.constant and len(E._pieces) == 2
+    r = plant_spectrum(E, 8.0).roots
+    np.testing.assert_allclose(np.sort(r.imag[r.imag > 0])[:4], _reference(), rtol=1e-10)
+
+    taper = {"piecewise": {"breaks": [0.5], "values": [1, "4*(1 + z)"]}}
+    cfg = config_mod.resolve({"plant": {"model": "wave", "discretization": "spectral",
+                                        "n_c": 160, "parameters": {"rho": taper}}})
+    E = exact_plant(cfg)
+    assert not E.constant
+    z = plant_spectrum(E, 8.0)
+    order = np.argsort(z.roots.imag)
+    up = z.roots.imag[order] > 0
+    w_exact = z.roots.imag[order][up][:3]
+    est = z.error_estimate[order][up][:3]
+    w80, _ = _freqs("spectral", 80, rho=taper, k=3)
+    w160, _ = _freqs("spectral", 160, rho=taper, k=3)
+    np.testing.assert_allclose(w80, w160, rtol=1e-12)
+    # each root within its own error estimate (Magnus-Richardson on the tapered piece)
+    assert np.all(np.abs(w_exact - w160) <= est + 1e-12 * w160)
+    assert np.all(est <= 1e-7 * w160)

@@ -109,6 +109,7 @@ way from K and 2K, with |l_2K - l_K| / 15 (the error of l_2K) as the estimate.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from itertools import pairwise
 
 import numpy as np
 import scipy.linalg as sla
@@ -292,11 +293,25 @@ class ExactPlant:
         damp = pde.damping or {}
         self._kv = dict(damp.get("kelvin_voigt") or {})
         self._visc = dict(damp.get("viscous") or {})
-        zs = np.linspace(self.a, self.b, _SAMPLES)
-        lin, tau, c = self._coefficients(zs)
-        self.constant = bool(np.all(np.ptp(lin, axis=0) <= 1e-14 * np.abs(lin).max(axis=0))
-                             and np.all(np.ptp(tau, axis=0) <= 1e-14 * (np.abs(tau).max() + 1e-300))
-                             and np.all(np.ptp(c, axis=0) <= 1e-14 * (np.abs(c).max() + 1e-300)))
+        # the pieces between the breaks of piecewise coefficients: each is propagated
+        # on its own (exactly where its coefficients are constant), so an interface
+        # costs no accuracy
+        cuts = [self.a, *[float(x) for x in pde.breaks], self.b]
+        self._pieces = []
+        for pa, pb in pairwise(cuts):
+            zs = np.linspace(pa, pb, _SAMPLES)[1:-1] if len(cuts) > 2 else \
+                np.linspace(pa, pb, _SAMPLES)
+            lin, tau, c = self._coefficients(zs)
+            const = bool(
+                np.all(np.ptp(lin, axis=0) <= 1e-14 * np.abs(lin).max(axis=0))
+                and np.all(np.ptp(tau, axis=0) <= 1e-14 * (np.abs(tau).max() + 1e-300))
+                and np.all(np.ptp(c, axis=0) <= 1e-14 * (np.abs(c).max() + 1e-300)))
+            self._pieces.append((pa, pb, const))
+        self.constant = all(p[2] for p in self._pieces)
+        if len(self._pieces) > 1:   # the largest damping over the pieces (taus)
+            zs = np.concatenate([np.linspace(pa, pb, _SAMPLES)[1:-1]
+                                 for pa, pb, _ in self._pieces])
+            lin, tau, c = self._coefficients(zs)
         self.segments = int(segments or 16)
         self.taus = tau.max(axis=0)
         self.lossless = not (np.any(tau) or np.any(c) or np.any(pde.G0))
@@ -372,10 +387,12 @@ class ExactPlant:
         return out
 
     # -------------------------------------------------------------- propagation
-    def _segment_count(self, Ms: np.ndarray) -> np.ndarray:
-        """Segments per frequency so that exp(kappa h) <= GROWTH on each."""
+    def _segment_count(self, Ms: np.ndarray, length: float | None = None) -> np.ndarray:
+        """Segments per frequency so that exp(kappa h) <= GROWTH on each (over
+        ``length``, default the domain's)."""
+        length = self.length if length is None else length
         kappa = np.abs(np.linalg.eigvals(Ms).real).max(axis=-1)
-        return np.maximum(1, np.ceil(kappa * self.length / np.log(GROWTH))).astype(int)
+        return np.maximum(1, np.ceil(kappa * length / np.log(GROWTH))).astype(int)
 
     def propagate(self, s, segments: int | None = None) -> Propagation:
         """X_K (fast path) or [U; V] (general path) and sum log det R_k at the points
@@ -386,26 +403,43 @@ class ExactPlant:
         d = self._balance(s)
         bal = d[None, :] / d[:, None]
         X = self._start(s, d)
-        if self.constant:
-            Ms = self.M(s, [0.5 * (self.a + self.b)])[:, 0]
-            K = self._segment_count(Ms) * self.split
-            self.work[0] += int(K.sum())
-            Phi = expm(Ms * bal * (self.length / K)[:, None, None])
-            for j in range(int(K.max())):
-                act = j < K
-                Y = self._advance(Phi[act], X[act]) if not act.all() else \
-                    self._advance(Phi, X)
-                X[act], logdet[act] = self._qr_step(Y, logdet[act])
-            return self._unbalance(X, logdet, d)
-        K0 = int(segments) if segments else self.base_segments(s)
+        K0 = None
+        if not self.constant:
+            K0 = int(segments) if segments else self.base_segments(s)
+        for pa, pb, const in self._pieces:
+            if const:
+                X, logdet = self._propagate_constant(s, X, logdet, bal, pa, pb)
+            else:
+                Kp = K0 if len(self._pieces) == 1 else \
+                    max(1, int(np.ceil(K0 * (pb - pa) / self.length)))
+                X, logdet = self._propagate_magnus(s, X, logdet, bal, pa, pb, Kp)
+        return self._unbalance(X, logdet, d)
+
+    def _propagate_constant(self, s, X, logdet, bal, pa, pb):
+        """Constant coefficients on [pa, pb]: one exact expm per growth segment."""
+        length = pb - pa
+        Ms = self.M(s, [0.5 * (pa + pb)])[:, 0]
+        K = self._segment_count(Ms, length) * self.split
+        self.work[0] += int(K.sum())
+        Phi = expm(Ms * bal * (length / K)[:, None, None])
+        for j in range(int(K.max())):
+            act = j < K
+            Y = self._advance(Phi[act], X[act]) if not act.all() else \
+                self._advance(Phi, X)
+            X[act], logdet[act] = self._qr_step(Y, logdet[act])
+        return X, logdet
+
+    def _propagate_magnus(self, s, X, logdet, bal, pa, pb, K0):
+        """Varying coefficients on [pa, pb]: K0 fourth-order Magnus steps."""
+        k = s.size
         self.work[0] += k * K0
-        h = self.length / K0
+        h = (pb - pa) / K0
         g = np.sqrt(3.0) / 6.0
         # the coefficients at every Gauss point at once, then the fourth-order Magnus
         # steps (two Gauss points per segment) and their exponentials in blocks of
         # segments, one batched expm per block: vectorized over frequencies and segments
         j = np.arange(K0)
-        zg = np.column_stack([self.a + (j + 0.5 - g) * h, self.a + (j + 0.5 + g) * h]).ravel()
+        zg = np.column_stack([pa + (j + 0.5 - g) * h, pa + (j + 0.5 + g) * h]).ravel()
         lin, tau, c = self._coefficients(zg)
         block = max(1, int(MAGNUS_BLOCK_ENTRIES // max(k * self.n * self.n, 1)))
         for j0 in range(0, K0, block):
@@ -425,7 +459,7 @@ class ExactPlant:
             Phi = np.ascontiguousarray(Phi.transpose(1, 0, 2, 3))  # (segment, k, n, n)
             for b in range(j1 - j0):
                 X, logdet = self._qr_step(self._advance(Phi[b], X), logdet)
-        return self._unbalance(X, logdet, d)
+        return X, logdet
 
     def _start(self, s, d) -> np.ndarray:
         """The first basis in the balanced coordinates e~ = D^-1 e: D^-1 X_0(s) W with
@@ -548,7 +582,8 @@ class ExactPlant:
             # points of an edge of a contour come in order)
             idx = np.unique(np.linspace(0, s.size - 1, _RATE_POINTS).round().astype(int))
             return np.interp(np.arange(s.size), idx, self.phase_rate(s[idx]))
-        zs = [0.5 * (self.a + self.b)] if self.constant else np.linspace(self.a, self.b, 9)
+        mids = [0.5 * (pa + pb) for pa, pb, _ in self._pieces]
+        zs = mids if self.constant else np.r_[np.linspace(self.a, self.b, 9), mids]
         mu = np.abs(np.linalg.eigvals(self.M(s, zs))).sum(axis=-1).max(axis=-1)
         den = np.maximum(np.abs(s), 1e-3 * np.abs(s).max() + 1e-300)
         if self._sdeg:  # the bodies: about deg / |s| more (it sets the first samples only)
