@@ -128,14 +128,21 @@ def draw(cfg: dict, spec: RobustSpec, i: int) -> dict:
     p = cfg["plant"]
     a, b = p["domain"]
     names = field_parameters(cfg)
-    values = list(p["L"]) if p["model"] == "general" else [p["parameters"][k] for k in names]
+    full = p["model"] == "general" and config_mod.is_full_L(p["L"])
+    if full:   # a full L: its diagonal's factors f_i scale L_ij by sqrt(f_i f_j)
+        values = [p["L"][k][k] for k in range(len(p["L"]))]
+    else:
+        values = list(p["L"]) if p["model"] == "general" else \
+            [p["parameters"][k] for k in names]
     out = {"sample": int(i), "factors": {}, "coefficients": {}, "taus": {}, "overrides": []}
     new = []
+    multipliers = []   # per diagonal entry: the factor (a number or an expression)
     for name, v in zip(names, values, strict=True):
         if spec.profile == "constant":
             f = float(np.exp(rng.uniform(-lg, lg))) if lg > 0 else 1.0
             out["factors"][name] = f
             new.append(v * f if isinstance(v, (int, float)) else _scaled(v, repr(f)))
+            multipliers.append(f)
             continue
         K = SMOOTH_MODES
         ca = rng.uniform(-1.0, 1.0, K + 1)
@@ -153,7 +160,22 @@ def draw(cfg: dict, spec: RobustSpec, i: int) -> dict:
             for k in range(1, K + 1)]
         expr = f"exp({scale!r}*({' + '.join(terms)}))"
         new.append(_scaled(v, expr) if scale != 0 else v)
+        multipliers.append(expr if scale != 0 else 1.0)
         out["factors"][name] = None
+    if full:
+        n = len(p["L"])
+        new = [[p["L"][r][c] if r != c else new[r] for c in range(n)] for r in range(n)]
+        for r in range(n):
+            for c in range(n):
+                if r == c:
+                    continue
+                fr, fc = multipliers[r], multipliers[c]
+                v = p["L"][r][c]
+                if isinstance(fr, float) and isinstance(fc, float):
+                    g = float(np.sqrt(fr * fc))
+                    new[r][c] = v * g if isinstance(v, (int, float)) else _scaled(v, repr(g))
+                else:
+                    new[r][c] = _scaled(v, f"sqrt(({fr})*({fc}))")
     if p["model"] == "general":
         out["overrides"].append((["plant", "L"], new))
     else:

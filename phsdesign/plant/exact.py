@@ -327,6 +327,10 @@ class ExactPlant:
         each (len(zeta), n)."""
         zeta = np.atleast_1d(np.asarray(zeta, float))
         n = self.n
+        if getattr(self.pde, "coupled", False):   # a full L: L(zeta)^-1, (z, n, n)
+            lin = np.linalg.inv(self.pde.L_matrix(zeta))
+            z0 = np.zeros((zeta.size, n))
+            return lin, z0, z0
         lin = np.column_stack([1.0 / self.pde.L_at(i, zeta) for i in range(n)])
         tau = np.zeros((zeta.size, n))
         c = np.zeros((zeta.size, n))
@@ -369,6 +373,11 @@ class ExactPlant:
         """M(s, zeta) from the coefficients of :meth:`_coefficients` at the zeta (so that
         the Magnus steps evaluate the coefficient functions once per propagation)."""
         s = np.atleast_1d(np.asarray(s, complex))
+        if lin.ndim == 3:   # a full L: M = P1^-1 (s L^-1 - P0 + G0)
+            out = np.einsum("ij,kzjl->kzil", self.P1inv,
+                            s[:, None, None, None] * lin[None].astype(complex))
+            P0eff = self.pde.P0 - self.alpha * self.pde.G0
+            return out - (self.P1inv @ P0eff)[None, None]
         if np.any(tau):
             den = 1.0 + s[:, None, None] * tau[None, :, :]
             if np.any(np.abs(den) < 1e-12):

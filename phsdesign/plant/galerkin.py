@@ -109,6 +109,22 @@ class GalerkinBasis:
     #: variables of a plant with piecewise coefficients: across a material interface the
     #: co-energy (velocity, stress) is continuous, the energy variable is not.
     inverse_L: tuple = ()
+    #: A full L couples the variables' energy coordinates: x^ = T_state x over all the
+    #: fields (T is then unused); None for a diagonal L
+    T_state: np.ndarray | None = None
+    offsets: tuple = ()
+
+    def state_values(self, i: int, z) -> np.ndarray:
+        """(len(z), fields): energy variable ``i`` at ``z`` as a map of the whole field
+        state (with a full L the variables' coordinates are coupled)."""
+        if self.T_state is None:
+            sizes = [self.size(k) for k in range(len(self.kinds))]
+            off = np.r_[0, np.cumsum(sizes)]
+            out = np.zeros((np.atleast_1d(z).size, int(off[-1])))
+            out[:, off[i]:off[i + 1]] = self.values(i, z)
+            return out
+        raw = self._raw_values(i, z)
+        return raw @ self.T_state[self.offsets[i]:self.offsets[i + 1], :]
 
     def _inv(self, i: int):
         return self.inverse_L[i] if self.inverse_L else None
@@ -169,6 +185,13 @@ class GalerkinBasis:
     def values(self, i: int, z) -> np.ndarray:
         """(len(z), N): the value of energy variable ``i`` at ``z`` from its block of
         the state."""
+        if self.T_state is not None:
+            raise ValueError("with a full L a variable depends on the whole state: "
+                             "use state_values")
+        return self._to_state(i, self._raw_values(i, z))
+
+    def _raw_values(self, i: int, z) -> np.ndarray:
+        """(len(z), size): variable ``i`` at ``z`` over its nodal coefficients."""
         z = np.atleast_1d(np.asarray(z, float))
         e = np.clip(np.searchsorted(self.edges, z, side="right") - 1, 0, self.n_elements - 1)
         x0, he = self.edges[e], self.edges[e + 1] - self.edges[e]
@@ -184,7 +207,7 @@ class GalerkinBasis:
         if inv is not None:
             tc = np.clip(t, -1.0 + 1e-13, 1.0 - 1e-13)     # inside element e
             out *= np.asarray(inv(x0 + (tc + 1.0) * he / 2), float)[:, None]
-        return self._to_state(i, out)
+        return out
 
     def integral(self, i: int, z, order: int = 1) -> np.ndarray:
         """(len(z), N): int_a^z (z - t)^(order-1) / (order-1)! z_i(t) dt, exactly
@@ -493,32 +516,43 @@ def discretize(pde: PortHamiltonianPDE, N: int, method: str = "fem", degree: int
 
     Jb = [[None] * n for _ in range(n)]
     Rb = [[None] * n for _ in range(n)]
+    coupled = bool(getattr(pde, "coupled", False))
+    raw_J = [[None] * n for _ in range(n)]
+    raw_R = [[None] * n for _ in range(n)]
 
     def add(blocks, r, c, X):
         blocks[r][c] = X if blocks[r][c] is None else blocks[r][c] + X
+
+    def contrib(blocks, r, c, X):
+        """Add the raw block X (r, c): in energy coordinates per block (a diagonal L),
+        or kept raw for the one global congruence of a full L."""
+        if coupled:
+            add(raw_J if blocks is Jb else raw_R, r, c, X)
+        else:
+            add(blocks, r, c, congruence(X, r, c))
 
     for (q, pm), (kind, _) in zip(pde.pairs, sch, strict=True):
         s = pde.P1[q, pm]
         if kind == "A":
             G = form(q, pm, deriv=True)                      # int phi_q psi_p'
-            add(Jb, q, pm, congruence(s * G, q, pm))
-            add(Jb, pm, q, congruence(-s * G.T, pm, q))
+            contrib(Jb, q, pm, s * G)
+            contrib(Jb, pm, q, -s * G.T)
         else:
             G = form(pm, q, deriv=True)                      # int psi_p phi_q'
-            add(Jb, pm, q, congruence(s * G, pm, q))
-            add(Jb, q, pm, congruence(-s * G.T, q, pm))
+            contrib(Jb, pm, q, s * G)
+            contrib(Jb, q, pm, -s * G.T)
     P0 = 0.5 * (pde.P0 - pde.P0.T)
     for r in range(n):
         for c in range(n):
             if r != c and P0[r, c] != 0:
-                add(Jb, r, c, congruence(P0[r, c] * form(r, c), r, c))
+                contrib(Jb, r, c, P0[r, c] * form(r, c))
     G0 = 0.5 * (pde.G0 + pde.G0.T)
     for r in range(n):
         for c in range(n):
             if G0[r, c] != 0:
-                add(Rb, r, c, congruence(G0[r, c] * form(r, c), r, c))
+                contrib(Rb, r, c, G0[r, c] * form(r, c))
     for pm, cfn in visc.items():
-        add(Rb, pm, pm, congruence(form(pm, pm, cfn), pm, pm))
+        contrib(Rb, pm, pm, form(pm, pm, cfn))
 
     def assemble(blocks):
         def zero(r, c):
@@ -532,6 +566,39 @@ def discretize(pde: PortHamiltonianPDE, N: int, method: str = "fem", degree: int
                           if X is not None else np.zeros((sizes[r], sizes[c]))
                           for c, X in enumerate(row)] for r, row in enumerate(blocks)])
 
+    Yg = Tg = None
+    if coupled:
+        # a full L: K = int Phi^T L Phi couples the variables; x = C^T x^ with K = C C^T
+        # over all fields, e^ = M^-1 K x^ = M^-1 C x (M the block-diagonal mass)
+        off_ = np.r_[0, np.cumsum(sizes)].astype(int)
+        nf_ = int(off_[-1])
+        Kd = np.zeros((nf_, nf_))
+        Md = np.zeros((nf_, nf_))
+        for r in range(n):
+            Md[off_[r]:off_[r + 1], off_[r]:off_[r + 1]] = form(r, r).toarray()
+            for c in range(n):
+                Kd[off_[r]:off_[r + 1], off_[c]:off_[c + 1]] = form(
+                    r, c, pde.L_full[r][c]).toarray()
+        try:
+            Cl = np.linalg.cholesky(0.5 * (Kd + Kd.T))
+        except np.linalg.LinAlgError:
+            raise ConfigError("plant.L", "a positive definite energy matrix (L positive "
+                              "definite on the domain)", "an indefinite one") from None
+        Yg = sla.cho_solve(sla.cho_factor(Md), Cl)
+        Tg = sla.solve_triangular(Cl, np.eye(nf_), lower=True).T
+        for blocks, raw in ((Jb, raw_J), (Rb, raw_R)):
+            Dd = np.zeros((nf_, nf_))
+            for r in range(n):
+                for c in range(n):
+                    if raw[r][c] is not None:
+                        X = raw[r][c]
+                        Dd[off_[r]:off_[r + 1], off_[c]:off_[c + 1]] = (
+                            X.toarray() if sps.issparse(X) else X)
+            full = Yg.T @ Dd @ Yg
+            for r in range(n):
+                for c in range(n):
+                    blocks[r][c] = full[off_[r]:off_[r + 1], off_[c]:off_[c + 1]]
+        lumped = False   # dense from here on
     J = assemble(Jb)
     R = assemble(Rb)
     if symmetrize:
@@ -556,6 +623,8 @@ def discretize(pde: PortHamiltonianPDE, N: int, method: str = "fem", degree: int
         return col
 
     def to_energy(col):
+        if Yg is not None:
+            return Yg.T @ col
         out = np.zeros_like(col)
         for i in range(n):
             blk = slice(offsets[i], offsets[i + 1])
@@ -621,7 +690,8 @@ def discretize(pde: PortHamiltonianPDE, N: int, method: str = "fem", degree: int
         Q = np.eye(nc)
     basis = GalerkinBasis(method, edges, p, mass, tuple(kinds), tuple(Ts), rules,
                           tuple(spaces), tuple(drops),
-                          tuple(inv_L) if any(f is not None for f in inv_L) else ())
+                          tuple(inv_L) if any(f is not None for f in inv_L) else (),
+                          Tg, tuple(int(o) for o in offsets))
     grid = {name: basis.node_positions(i) for i, name in enumerate(pde.variables)}
     # h: the element length of fem; for the one spectral element the mean spacing of its
     # N functions, so that orders fitted against h (exact's convergence table) see N grow

@@ -72,6 +72,9 @@ class PortHamiltonianPDE:
     damping: dict = field(default_factory=dict)
     terminations: dict = field(default_factory=dict)
     port_list: tuple = ()
+    #: A full L(zeta): an n x n tuple of callables (L_diag holds its diagonal), or None
+    #: for a diagonal L. Only the general class has one.
+    L_full: tuple | None = None
 
     def __post_init__(self):
         n = len(self.variables)
@@ -98,6 +101,26 @@ class PortHamiltonianPDE:
         if not self.terminations:
             # the paper's configuration: held at a, the ports' efforts given at b
             object.__setattr__(self, "terminations", _paper_terminations(self))
+
+    def L_matrix(self, zeta) -> np.ndarray:
+        """L(zeta) as matrices, shape (len(zeta), n, n)."""
+        z = np.atleast_1d(np.asarray(zeta, float))
+        n = self.n
+        out = np.zeros((z.size, n, n))
+        if self.L_full is None:
+            for i in range(n):
+                out[:, i, i] = self.L_at(i, z)
+            return out
+        for i in range(n):
+            for j in range(n):
+                out[:, i, j] = np.broadcast_to(np.asarray(self.L_full[i][j](z), float),
+                                               z.shape)
+        return out
+
+    @property
+    def coupled(self) -> bool:
+        """L has off-diagonal entries (a full L)."""
+        return self.L_full is not None
 
     @property
     def breaks(self) -> tuple:
@@ -322,29 +345,38 @@ def first_order_form(pde: PortHamiltonianPDE) -> PortHamiltonianPDE:
     if pde.name != "euler_bernoulli":
         return pde
     rho, EI = pde.parameters["rho"], pde.parameters["EI"]
-    inf = (lambda z: np.full(np.shape(z), np.inf))
+
+    def inf(z):
+        return np.full(np.shape(z), np.inf)
+
+    damp = pde.damping or {}
+    kv = list((damp.get("kelvin_voigt") or {}).values())
+    visc = list((damp.get("viscous") or {}).values())
     P1 = np.array([[0, 0, 1, 0], [0, 0, 0, 1], [1, 0, 0, 0], [0, 1, 0, 0]], float)
     P0 = np.array([[0, 0, 0, 0], [0, 0, 1, 0], [0, -1, 0, 0], [0, 0, 0, 0]], float)
-    damp = pde.damping or {}
     return replace(pde, name="euler_bernoulli_first_order",
                    variables=("velocity", "angular_velocity", "shear_force",
                               "bending_moment"),
                    kinds=("momentum", "momentum", "strain", "strain"),
                    P1=P1, P0=P0, G0=np.zeros((4, 4)),
                    L_diag=(lambda z: 1.0 / np.asarray(rho(z), float), inf, inf, EI),
-                   damping={"kelvin_voigt": {3: f for f in
-                                             (damp.get("kelvin_voigt") or {}).values()},
-                            "viscous": {0: f for f in (damp.get("viscous") or {}).values()}})
+                   damping={"kelvin_voigt": {3: kv[0]} if kv else {},
+                            "viscous": {0: visc[0]} if visc else {}})
 
 
 def general(variables, kinds, P1, P0, G0, L, domain, ports,
             boundary=None) -> PortHamiltonianPDE:
     """A plant of the general class (Sys:Plant) from user-given matrices.
 
-    ``L`` is the list of diagonal entries of L(zeta) (numbers or callables);
+    ``L`` is the list of diagonal entries of L(zeta) (numbers or callables), or an
+    n x n nested list of them (a full, symmetric positive definite L);
     ``ports`` maps a port name to a strain variable name.
     """
     variables = tuple(variables)
+    L_full = None
+    if any(isinstance(row, (list, tuple)) for row in L):
+        L_full = tuple(tuple(_const_or_fn(v) for v in row) for row in L)
+        L = [L_full[i][i] for i in range(len(variables))]
     idx = {v: i for i, v in enumerate(variables)}
     port_idx = {}
     for pname, var in ports.items():
@@ -359,7 +391,7 @@ def general(variables, kinds, P1, P0, G0, L, domain, ports,
         name="general", variables=variables, kinds=tuple(kinds),
         P1=np.asarray(P1, float), P0=np.asarray(P0, float), G0=np.asarray(G0, float),
         L_diag=tuple(_const_or_fn(v) for v in L), domain=tuple(domain),
-        ports=port_idx, output_names={p: f"{p}_rate" for p in port_idx},
+        ports=port_idx, output_names={p: f"{p}_rate" for p in port_idx}, L_full=L_full,
     )
     if boundary is None:
         return pde

@@ -270,6 +270,9 @@ def _set_override(raw: dict, keys, value):
     if len(keys) > 2 and keys[:2] == ["plant", "discretization"] and \
             isinstance(plant, dict) and isinstance(plant.get("discretization"), str):
         plant["discretization"] = {"method": plant["discretization"]}
+    if keys[:2] == ["plant", "L"] and isinstance(plant, dict) and \
+            plant.get("model") == "general":
+        plant.pop("parameters", None)   # a resolved config's copy of the old L
     set_dotted(raw, keys, value)
 
 
@@ -440,7 +443,7 @@ def _resolve_plant(raw):
                               f"{vals[i]:.4g} at z = {zs[i]:.4g}")
         if isinstance(v, (int, float)):
             d["parameters"][k] = float(v)
-    if model == "general":
+    if model == "general" and not is_full_L(d["L"]):
         d["L"] = [d["parameters"][f"L{i + 1}"] for i in range(len(d["L"]))]
 
     d["boundary"] = resolve_boundary(d["boundary"], model, plant_components(d),
@@ -458,6 +461,10 @@ def _resolve_plant(raw):
                               "scheme for first-order operators; this one is second "
                               "order)", "'staggered'")
         check_staggered_boundary(d)
+        if model == "general" and is_full_L(d.get("L")):
+            raise ConfigError("plant.L", "a diagonal L for the staggered grid (its "
+                              "scheme pairs each grid variable with one energy; a full L "
+                              "needs plant.discretization fem or spectral)", "a matrix")
 
     nv = n_variables(d)
     nc = d["n_c"]
@@ -541,9 +548,58 @@ def _resolve_general(raw, d):
         d[k] = M.tolist()
     L = raw["L"]
     if not isinstance(L, list) or len(L) != n:
-        raise ConfigError("plant.L", f"a list of {n} diagonal entries of L(z)", repr(L))
-    d["parameters"] = {f"L{i + 1}": v for i, v in enumerate(L)}
+        raise ConfigError("plant.L", f"a list of {n} diagonal entries of L(z), or an "
+                          f"{n}x{n} symmetric positive definite matrix", repr(L))
+    if any(isinstance(row, list) for row in L):
+        L = _resolve_full_L(L, n, d["domain"])
+        d["parameters"] = {f"L{i + 1}": L[i][i] for i in range(n)}
+    else:
+        d["parameters"] = {f"L{i + 1}": v for i, v in enumerate(L)}
     d["variables"], d["kinds"], d["L"] = list(vars_), list(kinds), list(L)
+
+
+def is_full_L(L) -> bool:
+    """``plant.L`` is given as a matrix (not its diagonal)."""
+    return isinstance(L, list) and any(isinstance(row, list) for row in L)
+
+
+def _resolve_full_L(L, n, domain) -> list:
+    """plant.L as an n x n matrix of numbers or expressions of z: symmetric, and
+    positive definite at 2001 points of the domain (one-line errors naming
+    plant.L[i][j])."""
+    if not all(isinstance(row, list) and len(row) == n for row in L):
+        raise ConfigError("plant.L", f"{n} rows of {n} entries (a matrix) or a list of {n} "
+                          "diagonal entries", repr(L))
+    a, b = domain
+    zs = np.linspace(a, b, 2001)
+    vals = np.empty((zs.size, n, n))
+    out = [[None] * n for _ in range(n)]
+    for i in range(n):
+        for j in range(n):
+            v = L[i][j]
+            key = f"plant.L[{i}][{j}]"
+            if is_piecewise(v):
+                raise ConfigError(key, "a number or an expression of z (piecewise entries "
+                                  "of a full L: not built)", "a piecewise mapping")
+            f = parameter_function(v, key)
+            vals[:, i, j] = np.broadcast_to(np.asarray(f(zs), float), zs.shape)
+            if not np.all(np.isfinite(vals[:, i, j])):
+                raise ConfigError(key, "finite values on the domain", "inf or nan")
+            out[i][j] = float(v) if isinstance(v, (int, float)) else v
+    for i in range(n):
+        for j in range(i + 1, n):
+            gap = np.abs(vals[:, i, j] - vals[:, j, i])
+            if gap.max() > 1e-12 * max(np.abs(vals[:, i, j]).max(), 1e-300):
+                k = int(np.argmax(gap))
+                raise ConfigError(f"plant.L[{j}][{i}]", f"the value of plant.L[{i}][{j}] "
+                                  "(L symmetric)", f"{vals[k, j, i]:.6g} against "
+                                  f"{vals[k, i, j]:.6g} at z = {zs[k]:.4g}")
+    lam = np.linalg.eigvalsh(0.5 * (vals + vals.transpose(0, 2, 1)))[:, 0]
+    k = int(np.argmin(lam))
+    if lam[k] <= 0:
+        raise ConfigError("plant.L", "a positive definite matrix at every z of the domain",
+                          f"smallest eigenvalue {lam[k]:.4g} at z = {zs[k]:.4g}")
+    return out
 
 
 def _resolve_design(raw, nc, base_dir, check_files=True):
@@ -770,10 +826,13 @@ def build_pde(plant: dict):
     if plant["model"] == "euler_bernoulli":
         return models.euler_bernoulli(domain=plant["domain"], damping=damping,
                                       boundary=bnd, **fns)
+    n = len(plant["variables"])
+    L = ([[parameter_function(plant["L"][i][j], f"plant.L[{i}][{j}]") for j in range(n)]
+          for i in range(n)] if is_full_L(plant["L"]) else
+         [fns[f"L{i + 1}"] for i in range(n)])
     return models.general(
         plant["variables"], plant["kinds"], plant["P1"], plant["P0"], plant["G0"],
-        [fns[f"L{i + 1}"] for i in range(len(plant["variables"]))], plant["domain"],
-        {}, boundary=bnd)
+        L, plant["domain"], {}, boundary=bnd)
 
 
 def check_staggered_boundary(plant: dict) -> None:
