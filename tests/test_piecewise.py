@@ -172,3 +172,13 @@ def test_exact_integrates_segment_by_segment():
     # each root within its own error estimate (Magnus-Richardson on the tapered piece)
     assert np.all(np.abs(w_exact - w160) <= est + 1e-12 * w160)
     assert np.all(est <= 1e-7 * w160)
+
+
+def test_refined_sizes_suit_one_element_per_segment():
+    from phsdesign.analysis.exact import refined_sizes
+
+    cfg = config_mod.load_config("configs/beam_two_materials.yaml")
+    sizes = refined_sizes(cfg)
+    assert all(n % 8 == 0 for n in sizes) and sizes[0] >= 100    # 4 variables x 2
+    for n in sizes[:1]:
+        assert config_mod.build_plant(cfg, n).basis.edges.tolist() == [0.0, 0.15, 0.3]

@@ -79,8 +79,7 @@ def refined_sizes(cfg: dict, sizes=REFINED) -> list[int]:
     from ..spec import config as config_mod
 
     plant = cfg["plant"]
-    step = config_mod.size_step(config_mod.n_variables(plant),
-                                config_mod.resolve_discretization(plant.get("discretization")))
+    step = config_mod.plant_size_step(plant)
     return [int(-(-int(n) // step) * step) for n in sizes]
 
 

@@ -835,6 +835,17 @@ def build_pde(plant: dict):
         L, plant["domain"], {}, boundary=bnd)
 
 
+def plant_size_step(plant: dict) -> int:
+    """Sizes of this plant's models are multiples of this: :func:`size_step`, times the
+    number of segments of piecewise coefficients for the spectral method (one element
+    per segment)."""
+    disc = resolve_discretization(plant.get("discretization"))
+    step = size_step(n_variables(plant), disc)
+    if disc["method"] == "spectral":
+        step *= len(build_pde(plant).breaks) + 1
+    return step
+
+
 def check_staggered_boundary(plant: dict) -> None:
     """The staggered grid represents the paper's boundary only (held at the left end,
     free or force-driven at the right, no bodies): otherwise a ConfigError naming the
