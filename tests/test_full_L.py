@@ -108,3 +108,59 @@ def test_robust_keeps_L_positive_definite():
         scfg = R.sample_config(cfg, s)
         P = config_mod.build_plant(scfg)      # resolves: symmetric, definite
         assert P.structure_errors()["Q_min_eig"] > 0
+
+
+def _coupling_plant(disc="spectral", n_c=80, boundary=None):
+    A = np.array([[1.0, 0.5], [0.3, 1.0]])     # q1 couples with p1 and p2
+    P1 = np.zeros((4, 4))
+    P1[:2, 2:], P1[2:, :2] = A, A.T
+    return {"model": "general", "variables": ["q1", "q2", "p1", "p2"],
+            "kinds": ["strain", "strain", "momentum", "momentum"], "P1": P1.tolist(),
+            "P0": [[0] * 4] * 4, "G0": [[0] * 4] * 4, "L": [1, 1, 1, 1],
+            "boundary": boundary or {"left": "fixed", "right": ["q1", "q2"]},
+            "n_c": n_c, "discretization": disc}, P1
+
+
+def test_a_P1_coupling_several_momenta():
+    """The PDE as written (not transformed): e' = s P1^-1 e (L = I), e_m(0) = 0 (fixed),
+    e_s(1) = 0 (free at u = 0); det of the strain rows of exp(s P1^-1) on the strain
+    columns vanishes at the eigenfrequencies. The model (discretized in the variables
+    that pair each strain with one flow) and exact agree with it."""
+    import scipy.linalg as sla
+    from scipy.optimize import brentq
+
+    from phsdesign.analysis.exact import plant_spectrum
+    from phsdesign.plant.exact import exact_plant
+
+    plant, P1 = _coupling_plant()
+    Pi = np.linalg.inv(P1)
+
+    def chi(w):
+        return np.linalg.det(sla.expm(1j * w * Pi)[:2, :2]).real
+
+    ws = np.linspace(0.05, 8, 4000)
+    v = [chi(x) for x in ws]
+    ref = np.array([brentq(chi, ws[i], ws[i + 1]) for i in range(len(ws) - 1)
+                    if v[i] * v[i + 1] < 0])[:6]
+    cfg = config_mod.resolve({"plant": plant})
+    assert config_mod.plant_ports(cfg["plant"]) == ["q1", "q2"]
+    P = config_mod.build_plant(cfg)
+    np.testing.assert_allclose(_freqs(P), ref, rtol=1e-10)
+    r = plant_spectrum(exact_plant(cfg), 8.0).roots
+    np.testing.assert_allclose(np.sort(r.imag[r.imag > 0])[:6], ref, rtol=1e-10)
+
+
+def test_coupling_P1_refusals_name_their_key():
+    plant, _ = _coupling_plant(disc="staggered")
+    with pytest.raises(ConfigError) as exc:
+        config_mod.resolve({"plant": plant})
+    assert str(exc.value).startswith("plant.P1")
+    plant, _ = _coupling_plant(boundary={"left": {"zero": ["p1"]}, "right": ["q1", "q2"]})
+    with pytest.raises(ConfigError) as exc:
+        config_mod.resolve({"plant": plant})
+    assert str(exc.value).startswith("plant.boundary.left.zero") and "q1_flow" in str(exc.value)
+    plant, _ = _coupling_plant()
+    plant["P1"][0][1] = plant["P1"][1][0] = 1.0          # strain-strain coupling
+    with pytest.raises(ConfigError) as exc:
+        config_mod.resolve({"plant": plant})
+    assert str(exc.value).startswith("plant.P1")

@@ -264,6 +264,10 @@ def discretize(pde: PortHamiltonianPDE, N: int, sparse: bool = False) -> PHSyste
     (with the zero columns of the clamped end removed from B). See :func:`assemble`;
     ``sparse`` gives CSR matrices (refined plants of 1e4..1e5 states).
     """
+    if getattr(pde, "coupled", False):
+        raise ConfigError("plant.L", "a diagonal L for the staggered grid (a full L, or a "
+                          "P1 coupling a strain with several momenta, needs "
+                          "plant.discretization fem or spectral)", "a coupled plant")
     if not pde.paper_boundary:
         raise ConfigError("plant.boundary", "the paper's boundary for the staggered grid "
                           "(held at the left end, free or force-driven at the right, no "

@@ -364,6 +364,56 @@ def first_order_form(pde: PortHamiltonianPDE) -> PortHamiltonianPDE:
                             "viscous": {0: visc[0]} if visc else {}})
 
 
+def pair_transform(kinds, P1: np.ndarray):
+    """None if P1 pairs each strain with one momentum; otherwise T with z = T z' such
+    that T^-1 P1 T^-T pairs the k-th strain with the k-th momentum slot (sigma = 1).
+
+    With P1 = [[0, A], [A^T, 0]] over (strains, momenta) and z_m = A^T mu, the new
+    momentum co-energies are e_mu = A e_m: the flows conjugate to the strain efforts
+    (the boundary power is e_s^T A e_m = e_s^T e_mu). The efforts, the ports on them,
+    the energy (L' = T^T L T) and passivity are unchanged (P0' and G0' are congruent)."""
+    kinds = list(kinds)
+    s_idx = [i for i, k in enumerate(kinds) if k == "strain"]
+    m_idx = [i for i, k in enumerate(kinds) if k == "momentum"]
+    if len(s_idx) != len(m_idx):
+        raise ConfigError("plant.kinds", "as many strains as momenta", f"{len(s_idx)} "
+                          f"strains and {len(m_idx)} momenta")
+    ss, mm = P1[np.ix_(s_idx, s_idx)], P1[np.ix_(m_idx, m_idx)]
+    if np.any(ss) or np.any(mm):
+        raise ConfigError("plant.P1", "a P1 that couples strains with momenta only "
+                          "(its strain-strain and momentum-momentum blocks zero)",
+                          f"P1 = {P1.tolist()}")
+    A = P1[np.ix_(s_idx, m_idx)]
+    if all(np.count_nonzero(row) == 1 for row in A) and \
+            all(np.count_nonzero(col) == 1 for col in A.T):
+        return None
+    n = len(kinds)
+    T = np.eye(n)
+    for i, mi in enumerate(m_idx):
+        for k, mk in enumerate(m_idx):
+            T[mi, mk] = A[k, i]
+    return T
+
+
+def _congruent_L(Lm, T):
+    """The callables of T^T L(zeta) T (entries None of L are 0)."""
+    n = T.shape[0]
+
+    def entry(i, j):
+        terms = [(T[a, i] * T[b, j], Lm[a][b]) for a in range(n) for b in range(n)
+                 if Lm[a][b] is not None and T[a, i] * T[b, j] != 0]
+
+        def f(z, terms=terms):
+            z = np.asarray(z, float)
+            out = np.zeros(np.shape(z))
+            for c, fn in terms:
+                out = out + c * np.broadcast_to(np.asarray(fn(z), float), np.shape(z))
+            return out
+        return f
+
+    return tuple(tuple(entry(i, j) for j in range(n)) for i in range(n))
+
+
 def general(variables, kinds, P1, P0, G0, L, domain, ports,
             boundary=None) -> PortHamiltonianPDE:
     """A plant of the general class (Sys:Plant) from user-given matrices.
@@ -377,6 +427,26 @@ def general(variables, kinds, P1, P0, G0, L, domain, ports,
     if any(isinstance(row, (list, tuple)) for row in L):
         L_full = tuple(tuple(_const_or_fn(v) for v in row) for row in L)
         L = [L_full[i][i] for i in range(len(variables))]
+    T = pair_transform(kinds, np.asarray(P1, float))
+    if T is not None:
+        # a P1 coupling a strain with several momenta: the plant in the variables that
+        # pair each strain with one flow (pair_transform), its ports unchanged
+        n = len(variables)
+        Lm = L_full if L_full is not None else tuple(
+            tuple(_const_or_fn(L[i]) if i == j else None for j in range(n))
+            for i in range(n))
+        L_full = _congruent_L(Lm, T)
+        L = [L_full[i][i] for i in range(n)]
+        Ti = np.linalg.inv(T)
+        P1 = Ti @ np.asarray(P1, float) @ Ti.T
+        P1[np.abs(P1) < 1e-14] = 0.0
+        P0 = Ti @ np.asarray(P0, float) @ Ti.T
+        G0 = Ti @ np.asarray(G0, float) @ Ti.T
+        strains = [variables[i] for i in range(n) if kinds[i] == "strain"]
+        names = list(variables)
+        for k, i in enumerate(i for i in range(n) if kinds[i] == "momentum"):
+            names[i] = f"{strains[k]}_flow"
+        variables = tuple(names)
     idx = {v: i for i, v in enumerate(variables)}
     port_idx = {}
     for pname, var in ports.items():
@@ -399,3 +469,16 @@ def general(variables, kinds, P1, P0, G0, L, domain, ports,
 
     return _with_boundary(pde, "general", boundary,
                           components("general", variables, kinds, pde.P1.tolist()))
+
+
+def general_components_of(variables, kinds, P1) -> tuple:
+    """The boundary components of a general plant as the user wrote it: per strain,
+    (strain, its flow, body key). With a P1 pairing each strain with one momentum the
+    flow is that momentum; otherwise ``<strain>_flow`` (:func:`pair_transform`)."""
+    from ..spec.boundary import components
+
+    T = pair_transform(kinds, np.asarray(P1, float))
+    if T is None:
+        return components("general", variables, kinds, P1)
+    strains = [v for v, k in zip(variables, kinds, strict=True) if k == "strain"]
+    return tuple((q, f"{q}_flow", f"{q}_flow") for q in strains)

@@ -461,6 +461,10 @@ def _resolve_plant(raw):
                               "scheme for first-order operators; this one is second "
                               "order)", "'staggered'")
         check_staggered_boundary(d)
+        if model == "general" and _coupling_P1(d):
+            raise ConfigError("plant.P1", "a P1 pairing each strain with one momentum for "
+                              "the staggered grid (a coupling P1 needs "
+                              "plant.discretization fem or spectral)", "a coupling P1")
         if model == "general" and is_full_L(d.get("L")):
             raise ConfigError("plant.L", "a diagonal L for the staggered grid (its "
                               "scheme pairs each grid variable with one energy; a full L "
@@ -835,6 +839,13 @@ def build_pde(plant: dict):
         L, plant["domain"], {}, boundary=bnd)
 
 
+def _coupling_P1(plant: dict) -> bool:
+    """A general plant whose P1 couples a strain with several momenta."""
+    from ..plant.models import pair_transform
+
+    return pair_transform(plant["kinds"], np.asarray(plant["P1"], float)) is not None
+
+
 def plant_size_step(plant: dict) -> int:
     """Sizes of this plant's models are multiples of this: :func:`size_step`, times the
     number of segments of piecewise coefficients for the spectral method (one element
@@ -866,7 +877,12 @@ def check_staggered_boundary(plant: dict) -> None:
 
 def plant_components(plant: dict) -> tuple:
     """Per conjugate pair (effort name, flow name, body key) of a (partly) resolved
-    ``plant`` section (:func:`phsdesign.spec.boundary.components`)."""
+    ``plant`` section (:func:`phsdesign.spec.boundary.components`; a general plant whose
+    P1 couples a strain with several momenta: per strain, its ``<strain>_flow``)."""
+    if plant["model"] == "general":
+        from ..plant.models import general_components_of
+
+        return general_components_of(plant["variables"], plant["kinds"], plant["P1"])
     return components(plant["model"], plant.get("variables", ()), plant.get("kinds", ()),
                       plant.get("P1"))
 
