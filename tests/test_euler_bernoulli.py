@@ -130,3 +130,26 @@ def test_no_lumped_mass():
     with pytest.raises(ConfigError) as exc:
         _plant(40, {"method": "fem", "degree": 2, "mass": "lumped"})
     assert str(exc.value).startswith("plant.discretization.mass")
+
+
+def test_exact_cantilever_and_the_design_loop():
+    """exact, by the first-order form: the cantilever's eigenfrequencies within 1e-9 of
+    1 + cos(bl) cosh(bl) = 0; the transfer matrix matches the spectral model's; a design
+    on n_c = 40 is stable on n = 80."""
+    from phsdesign.analysis.exact import plant_spectrum
+    from phsdesign.analysis.verify import verify
+    from phsdesign.plant.exact import exact_plant
+    from phsdesign.synthesis.pipeline import design
+
+    cfg = config_mod.load_config("configs/euler_bernoulli.yaml", ["plant.n_c=40"])
+    E = exact_plant(cfg)
+    r = plant_spectrum(E, 7e4).roots
+    w = np.sort(r.imag[r.imag > 0])[:5]
+    np.testing.assert_allclose(w, _cantilever(5), rtol=1e-9)
+    P = config_mod.build_plant(cfg)
+    s = np.array([300.0 + 2000.0j])
+    G, _ = E.transfer(s)
+    Gm = P.C @ np.linalg.solve(s[0] * np.eye(P.n) - P.A, P.B)
+    assert np.abs(G[0] - Gm).max() < 1e-9 * np.abs(G[0]).max()
+    res = verify(design(cfg), 80)
+    assert res.stable

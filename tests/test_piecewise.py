@@ -39,6 +39,9 @@ def _freqs(disc, n_c, rho=STEP, k=4):
 def test_breaks_are_element_boundaries():
     _, P = _freqs({"method": "fem", "degree": 2}, 40)
     assert 0.5 in P.basis.edges
+    # the slow segment (c = 1/2, twice the travel time) gets the finer elements: 6 of
+    # 10 (one each, then the other 8 by travel time, 2.67 and 5.33, rounded)
+    assert np.sum(P.basis.edges > 0.5) == 6 and np.sum(P.basis.edges[1:] <= 0.5) == 4
     _, P = _freqs("spectral", 40)
     np.testing.assert_array_equal(P.basis.edges, [0.0, 0.5, 1.0])
     assert P.basis.degree == 10               # one element of degree N / 2 per segment
@@ -182,3 +185,16 @@ def test_refined_sizes_suit_one_element_per_segment():
     assert all(n % 8 == 0 for n in sizes) and sizes[0] >= 100    # 4 variables x 2
     for n in sizes[:1]:
         assert config_mod.build_plant(cfg, n).basis.edges.tolist() == [0.0, 0.15, 0.3]
+
+
+def test_two_material_string_design_is_stable_when_refined():
+    """The spectral element per segment (lumped fem has top modes trapped in the fast
+    segment, numerically uncontrollable from b: Assump:A_BK then fails by PBH)."""
+    from phsdesign.analysis.verify import verify
+    from phsdesign.synthesis.pipeline import design
+
+    cfg = config_mod.resolve({"plant": {"model": "wave", "n_c": 40,
+                                        "discretization": "spectral",
+                                        "parameters": {"rho": STEP}},
+                              "design": {"lqr": {"Q": 1.0, "R": 1.0}, "R_c": "auto"}})
+    assert verify(design(cfg), 200).stable

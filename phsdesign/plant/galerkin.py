@@ -51,6 +51,7 @@ C_tau = int phi tau L_s phi^T, because J has no strain-strain block.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from itertools import pairwise
 
 import numpy as np
 import scipy.linalg as sla
@@ -291,13 +292,39 @@ def dof_count(space: str, E: int, p: int, drop_left: bool, drop_right: bool) -> 
     return E * p + 1 - int(drop_left) - int(drop_right)
 
 
+def slowness(pde: PortHamiltonianPDE, z) -> np.ndarray:
+    """1 / (wave speed) at the points z: the largest |eigenvalue| of P1^-1 L(z)^-1 (for
+    the Euler-Bernoulli beam (rho / EI)^(1/4), its wavenumber per sqrt(rad/s))."""
+    z = np.atleast_1d(np.asarray(z, float))
+    if pde.name == "euler_bernoulli":
+        rho, EI = pde.parameters["rho"], pde.parameters["EI"]
+        return (np.asarray(rho(z), float) / np.asarray(EI(z), float)) ** 0.25
+    Linv = np.linalg.inv(pde.L_matrix(z))
+    return np.abs(np.linalg.eigvals(np.linalg.inv(pde.P1)[None] @ Linv)).max(axis=1)
+
+
+def segment_weights(pde: PortHamiltonianPDE) -> np.ndarray:
+    """Per segment between the breaks: its travel time, length x the largest slowness
+    (:func:`slowness` at 9 inner points): how many elements it needs for the same
+    resolution as the others."""
+    a, b = pde.domain
+    cuts = np.array([a, *pde.breaks, b], float)
+    out = []
+    for lo, hi in pairwise(cuts):
+        z = lo + (hi - lo) * np.linspace(0.05, 0.95, 9)
+        out.append((hi - lo) * float(slowness(pde, z).max()))
+    return np.array(out)
+
+
 def mesh_for(N: int, method: str, degree: int | None, domain,
-             breaks=()) -> tuple[np.ndarray, int]:
+             breaks=(), weights=None) -> tuple[np.ndarray, int]:
     """Element boundaries and degree for N functions per variable. With ``breaks`` (the
     interfaces of piecewise coefficients) every break is an element boundary: the
     spectral method becomes one element per segment (degree N / segments), fem spreads
-    its N / p elements over the segments in proportion to their lengths (at least one
-    each), uniform within each segment."""
+    its N / p elements over the segments in proportion to ``weights`` (their travel
+    times, :func:`segment_weights`: a slow segment needs finer elements, or its
+    discrete waves stop where the others' still run; default their lengths), at least
+    one each, uniform within each segment."""
     a, b = domain
     cuts = np.array([a, *sorted(breaks), b], float)
     S = len(cuts) - 1
@@ -322,7 +349,7 @@ def mesh_for(N: int, method: str, degree: int | None, domain,
         raise ConfigError("plant.n_c", f"at least {S} elements (one per segment of the "
                           f"piecewise coefficients): n_c >= {S * p} x (number of "
                           "variables)", f"{E} elements")
-    lengths = np.diff(cuts)
+    lengths = np.diff(cuts) if weights is None else np.asarray(weights, float)
     share = 1 + (E - S) * lengths / lengths.sum()
     counts = np.floor(share).astype(int)
     rest = E - counts.sum()
@@ -402,7 +429,8 @@ def discretize(pde: PortHamiltonianPDE, N: int, method: str = "fem", degree: int
     mass = mass or ("consistent" if method == "spectral" else "lumped")
     a, b = pde.domain
     breaks = pde.breaks
-    edges, p = mesh_for(N, method, degree, pde.domain, breaks)
+    edges, p = mesh_for(N, method, degree, pde.domain, breaks,
+                        segment_weights(pde) if breaks else None)
     E = len(edges) - 1
     n, kinds = pde.n, pde.kinds
     damp = getattr(pde, "damping", None) or {}

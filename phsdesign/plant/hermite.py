@@ -41,7 +41,7 @@ import scipy.sparse as sps
 from numpy.polynomial import legendre as leg
 
 from ..errors import ConfigError
-from .galerkin import _is_constant, mesh_for
+from .galerkin import _is_constant, mesh_for, segment_weights
 from .models import PortHamiltonianPDE
 from .quadrature import gauss, lagrange, lagrange_dx
 
@@ -302,7 +302,8 @@ def discretize(pde: PortHamiltonianPDE, N: int, method: str = "fem", degree: int
                           repr(degree))
     a, b = pde.domain
     breaks = pde.breaks
-    edges, p = mesh_for(N, method, degree, pde.domain, breaks)
+    edges, p = mesh_for(N, method, degree, pde.domain, breaks,
+                        segment_weights(pde) if breaks else None)
     if p < 2:
         raise ConfigError("plant.n_c", "at least 2 functions per variable and element (the "
                           "C1 space starts at the cubics)", f"{N} per variable")
