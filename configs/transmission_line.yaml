@@ -4,7 +4,8 @@
 # current I = phi / L'):  dq/dt = -dI/dz - G' V,  dphi/dt = -dV/dz - R' I.
 # Shorted at z = 0 (V = 0) and voltage-driven at z = 1 (input V(1), output the current
 # into the line). The other terminations and causalities:
-#   --set 'plant.boundary.right=[phi]'           current-driven (input the current, output V)
+#   --set 'plant.boundary.right=[phi]' --set 'simulate.reference=[{time: 20.0, port: phi, value: 1.0}]'
+#                                                current-driven (input the current, output V)
 #   --set 'plant.boundary.left={zero: [phi]}'    open at z = 0 (I = 0)
 name: transmission-line
 plant:

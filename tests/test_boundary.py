@@ -285,3 +285,53 @@ def test_verify_reports_the_plants_own_size(tmp_path):
     assert same.summary()["plant_n"] == 44 and same.stable
     finer = verify(d, 48)
     assert finer.n == 52 and finer.refinement == "finer"
+
+
+# --------------------------------------------------------------------- review fixes
+def _cli(*args):
+    from typer.testing import CliRunner
+
+    from phsdesign.cli import app
+
+    return CliRunner().invoke(app, [str(a) for a in args])
+
+
+def test_every_command_on_a_general_plant_and_rigid_modes(tmp_path):
+    """reduce and robust --simulate on the transmission line (no displacement: they
+    follow the first output), exact with only the rigid mode in its band, and digital
+    on a string with a rigid mode (which bounds no sample time)."""
+    d = tmp_path / "tl"
+    assert _cli("design", "configs/transmission_line.yaml", "--set", "plant.n_c=20",
+                "--out", d, "--no-plot").exit_code == 0
+    r = _cli("reduce", d, "--order", "8", "--nc", "40", "--out", tmp_path / "red")
+    assert r.exit_code == 0, r.output
+    assert "deviation of the first output" in r.stdout
+    r = _cli("robust", d, "--samples", "2", "--nc", "40", "--simulate", "--jobs", "1",
+             "--out", tmp_path / "rob")
+    assert r.exit_code == 0, r.output
+    w = tmp_path / "wf"
+    assert _cli("design", "configs/wave_free.yaml", "--set", "plant.n_c=20", "--out", w,
+                "--no-plot").exit_code == 0
+    r = _cli("exact", w, "--band", "2", "--out", tmp_path / "ex")
+    assert r.exit_code == 0, r.output
+    r = _cli("digital", w, "--dt", "1e-2", "--nc", "40", "--out", tmp_path / "dig")
+    assert r.exit_code in (0, 1), r.output      # a verdict, not a refused sample time
+
+
+def test_review_refusals_and_names():
+    # a port and a condition on the same pair
+    with pytest.raises(ConfigError) as exc:
+        _plant("wave", {"right": {"ports": ["force"], "zero": ["velocity"]}}, n_c=20)
+    assert str(exc.value).startswith("plant.boundary.right.zero")
+    # spectral with two segments: sizes are multiples of 2 x variables, named as given
+    cfg = config_mod.resolve({"plant": {"model": "wave", "discretization": "spectral",
+                                        "parameters": {"rho": {"piecewise": {
+                                            "breaks": [0.5], "values": [1, 4]}}}}})
+    with pytest.raises(ConfigError) as exc:
+        config_mod.check_plant_size(cfg["plant"], 42, "--nc")
+    assert str(exc.value).startswith("--nc") and "multiple of 4" in str(exc.value)
+    # a current-driven line's output is the voltage: named after its strain's effort
+    cfg = config_mod.load_config("configs/transmission_line.yaml",
+                                 ["plant.boundary.right=[phi]",
+                                  "simulate.reference=[{time: 20.0, port: phi, value: 1.0}]"])
+    assert config_mod.build_plant(cfg).output_names == ("q_effort",)

@@ -109,14 +109,19 @@ def test_static_tip_load_is_the_cantilevers_deflection():
 
 
 def test_ports_physical_signs():
-    """A force at either end raises the total momentum int z1 at rate u."""
+    """From rest, a force at either end raises the total momentum int z1 at rate u; the
+    angular momentum about b, int (z - b) z1, rises at rate (lever x force) + torque:
+    (a - b) u for the force at a, 0 for the force at b, +u for a torque at either end."""
     P = _plant(40, boundary={"left": ["force", "torque"], "right": ["force", "torque"]})
-    mom = np.zeros(P.n)
+    mom, ang = np.zeros(P.n), np.zeros(P.n)
     mom[P.block(0)] = P.basis.integral(0, [L])[0]
+    ang[P.block(0)] = -P.basis.integral(0, [L], order=2)[0]   # int (z - b) z1
+    want = {"left.force": (1.0, -L), "right.force": (1.0, 0.0),
+            "left.torque": (0.0, 1.0), "right.torque": (0.0, 1.0)}
     for j, name in enumerate(P.input_names):
-        want = 1.0 if name.endswith("force") else 0.0   # a torque moves no mass
-        tol = 1e-11 * np.linalg.norm(mom) * np.linalg.norm(P.B[:, j])   # round-off
-        assert abs(mom @ P.B[:, j] - want) < tol, name
+        for row, w in zip((mom, ang), want[name], strict=True):
+            tol = 1e-11 * np.linalg.norm(row) * np.linalg.norm(P.B[:, j])   # round-off
+            assert abs(row @ P.B[:, j] - w) < tol, name
 
 
 def test_staggered_grid_does_not_apply():

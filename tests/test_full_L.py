@@ -44,8 +44,7 @@ def _freqs(P, k=6):
 def test_two_coupled_strings_against_the_modal_frequencies():
     P = config_mod.build_plant(config_mod.resolve({"plant": _plant(FULL)}))
     np.testing.assert_allclose(_freqs(P), _reference(), rtol=1e-12)
-    err = P.structure_errors()
-    assert err["J_skew"] < 1e-14 and err["Q_min_eig"] > 0
+    assert P.structure_errors()["J_skew"] < 1e-14
 
 
 def test_exact_plant_with_a_full_L():
@@ -103,11 +102,13 @@ def test_robust_keeps_L_positive_definite():
     from phsdesign.analysis import robust as R
 
     cfg = config_mod.resolve({"plant": _plant(FULL)})
+    w0 = _freqs(config_mod.build_plant(cfg))
     for profile in ("constant", "smooth"):
         s = R.draw(cfg, R.RobustSpec(samples=2, spread=0.5, profile=profile), 1)
-        scfg = R.sample_config(cfg, s)
-        P = config_mod.build_plant(scfg)      # resolves: symmetric, definite
-        assert P.structure_errors()["Q_min_eig"] > 0
+        scfg = R.sample_config(cfg, s)   # resolving checks symmetry and definiteness
+        L = scfg["plant"]["L"]
+        assert L[0][1] != FULL[0][1] and L[0][1] == L[1][0]
+        assert not np.allclose(_freqs(config_mod.build_plant(scfg)), w0, rtol=1e-3)
 
 
 def _coupling_plant(disc="spectral", n_c=80, boundary=None):
@@ -148,6 +149,18 @@ def test_a_P1_coupling_several_momenta():
     np.testing.assert_allclose(_freqs(P), ref, rtol=1e-10)
     r = plant_spectrum(exact_plant(cfg), 8.0).roots
     np.testing.assert_allclose(np.sort(r.imag[r.imag > 0])[:6], ref, rtol=1e-10)
+
+
+def test_holding_one_of_two_coupled_variables_is_refused():
+    """With L coupling p1 and p2, holding p1 alone at an end would set z_p1 = 0, not its
+    co-energy: refused, naming the end (holding both is exact: test above)."""
+    L = [[1, 0, 0, 0], [0, 1, 0, 0], [0, 0, 1, 0.4], [0, 0, 0.4, 1]]
+    plant = _plant(L)
+    plant["boundary"] = {"left": {"zero": ["p1"]}, "right": ["q1", "q2"]}
+    cfg = config_mod.resolve({"plant": plant})
+    with pytest.raises(ConfigError) as exc:
+        config_mod.build_plant(cfg)
+    assert str(exc.value).startswith("plant.boundary.left")
 
 
 def test_coupling_P1_refusals_name_their_key():

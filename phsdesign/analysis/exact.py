@@ -203,7 +203,8 @@ def convergence_table(cfg: dict, exact: np.ndarray, sizes, modes: int = 5,
             orders.append((np.log(ea / eb) / np.log(ha / hb)).tolist())
     return {"modes": int(ref.size), "exact": ref.imag.tolist() if lossless else
             [[z.real, z.imag] for z in ref], "rows": rows, "order": orders,
-            "observed_order": float(np.nanmedian(np.array(orders))) if orders else None}
+            "observed_order": float(np.nanmedian(np.array(orders)))
+            if orders and ref.size else None}
 
 
 def validity_range(omega, err, tol: float) -> list | None:

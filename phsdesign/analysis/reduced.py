@@ -31,7 +31,7 @@ from ..plant.discretize import PHSystem
 from ..synthesis.reduce import DEFAULT_METHOD, METHODS, Reduction, balred_anchor, reduce
 from ..threads import blas_threads
 from .passivity import passivity
-from .simulate import Scenario, simulate
+from .simulate import Scenario, response_signal, simulate
 from .verify import VERDICT_UNSTABLE, verdict_text, verify_pair
 
 #: Frequencies of the H-infinity error grid.
@@ -82,7 +82,7 @@ def reference(full: Controller, plant: PHSystem, scen: Scenario, config: dict) -
     band = plant_band(plant)
     freq = np.geomspace(band[0], band[1], HINF_POINTS)
     G = FrequencyResponse(full.Ac, full.By, full.Cc, full.Dc, 1j * freq[::200])(1j * freq)
-    return Reference(full=full, plant=plant, scenario=scen, w_tip=s.plant.w_tip[0],
+    return Reference(full=full, plant=plant, scenario=scen, w_tip=response_signal(s.plant),
                      band=band, freq=freq, G=G, config=config,
                      timings={"reference": time.perf_counter() - t0})
 
@@ -117,7 +117,7 @@ def evaluate(ref: Reference, c: Controller, method: str) -> dict:
             dev = float("inf")
         else:
             s = simulate(c, ref.scenario, plant=ref.plant, energy_balance=False)
-            w = s.plant.w_tip[0]
+            w = response_signal(s.plant)
             dev = float(np.abs(w - ref.w_tip).max() / ref.peak) if np.all(np.isfinite(w)) \
                 else float("inf")
     return {"method": method, "order": c.n, "positive_real": p.positive_real,

@@ -169,7 +169,7 @@ def draw(cfg: dict, spec: RobustSpec, i: int) -> dict:
             for c in range(n):
                 if r == c:
                     continue
-                fr, fc = multipliers[r], multipliers[c]
+                fr, fc = multipliers[min(r, c)], multipliers[max(r, c)]  # symmetric text
                 v = p["L"][r][c]
                 if isinstance(fr, float) and isinstance(fc, float):
                     g = float(np.sqrt(fr * fc))
@@ -190,7 +190,7 @@ def draw(cfg: dict, spec: RobustSpec, i: int) -> dict:
         keys = config_mod.DAMPING_KEYS.get(p["model"], {}).get("kelvin_voigt", ())
         if not keys:
             raise ConfigError("--damping", "a model with Kelvin-Voigt damping (timoshenko, "
-                              "wave)", repr(p["model"]))
+                              "wave, euler_bernoulli)", repr(p["model"]))
         lo, hi = np.log(spec.damping[0]), np.log(spec.damping[1])
         for k in keys:
             tau = float(np.exp(rng.uniform(lo, hi))) if hi > lo else float(np.exp(lo))
@@ -247,14 +247,15 @@ def loop_measures(loop, ctrl: Controller) -> dict:
 
 
 def _simulate(cfg, plant, ctrl: Controller, model) -> dict:
-    from .simulate import scenario, settling_time, simulate
+    from .simulate import response_signal, scenario, settling_time, simulate
 
     scen = scenario(cfg, plant_n_c=plant.n)
     if model is not None and model.n != ctrl.n:
         model = None
     s = simulate(ctrl, scen, plant=plant, design_model=model, energy_balance=False)
-    w = s.plant.w_tip[0]
-    st = settling_time(s.t, w, s.plant.w_tip_steady, s.step_time)
+    w = response_signal(s.plant)
+    st = settling_time(s.t, w, s.plant.w_tip_steady, s.step_time) \
+        if s.plant.w_tip is not None else None
     k = max(1, len(w) // TIP_POINTS)
     out = {"final_tip_displacement": float(w[-1]), "settling_time_2pct": st,
            "peak_observer_error": None if s.plant.observer_error is None else

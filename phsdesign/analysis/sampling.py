@@ -43,7 +43,9 @@ def loop_frequencies(plant: PHSystem, ctrl: Controller | None = None) -> tuple:
     m = np.concatenate(mags)
     m = m[np.isfinite(m)]
     hi = float(m.max()) if m.size else 0.0
-    nz = m[m > EPS * hi]
+    # eigenvalues at round-off from 0 (rigid modes, Casimirs: e^(0 dt) = 1 for every dt)
+    # bound no sample time
+    nz = m[m > np.sqrt(EPS) * hi]
     return (float(nz.min()) if nz.size else 0.0), hi
 
 

@@ -693,6 +693,14 @@ class Simulation:
         return lines
 
 
+def response_signal(loop) -> np.ndarray:
+    """The scalar response a comparison follows: the tip displacement w(b, t) where the
+    model has one, else the first port's output y_1(t) (the general class)."""
+    if loop.w_tip is not None:
+        return loop.w_tip[0]
+    return loop.y[:, 0]
+
+
 def settling_time(t, w, w_final, t_step, band=SETTLING_BAND):
     """Time after ``t_step`` from which |w - w_final| stays within ``band`` times the
     size of the step |w_final - w(t_step)|; None if the signal has not settled by the

@@ -146,8 +146,15 @@ def reduce(
     say(f"  plant n = {plant.n}: " + (m.get("_verdict_text") or (
         f"max Re lambda = {m['abscissa']:+.4e}, noise floor {m['noise_floor']:.1e}: "
         f"{m['verdict']}")))
-    say(f"  paper scenario: tip deviation {100 * m['tip_deviation']:.3g} % of the "
-        f"full peak, w(b, t_end) = {1e3 * m['final_tip_displacement']:.4f} mm (full "
-        f"{1e3 * m['final_tip_displacement_full']:.4f} mm)")
+    from ..plant.reconstruct import has_displacement
+
+    if has_displacement(plant):
+        say(f"  paper scenario: tip deviation {100 * m['tip_deviation']:.3g} % of the "
+            f"full peak, w(b, t_end) = {1e3 * m['final_tip_displacement']:.4f} mm (full "
+            f"{1e3 * m['final_tip_displacement_full']:.4f} mm)")
+    else:
+        say(f"  scenario: deviation of the first output {100 * m['tip_deviation']:.3g} % "
+            f"of the full peak, y_1(t_end) = {m['final_tip_displacement']:.6g} (full "
+            f"{m['final_tip_displacement_full']:.6g})")
     say(f"wrote {outdir}/ ({', '.join(Path(p).name for p in written.values())}) in "
         f"{time.perf_counter() - t0:.2f} s")

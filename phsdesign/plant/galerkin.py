@@ -372,6 +372,25 @@ def _rules(p: int, mass: str, varying: bool) -> dict:
     return r
 
 
+def _check_coupled_ends(pde: PortHamiltonianPDE, drops) -> None:
+    """With a full L a held end sets z_i = 0 strongly, which is e_i = (L z)_i = 0 only
+    if every variable L couples to i is held there too: otherwise a ConfigError (the
+    condition would be on the wrong co-energy)."""
+    a, b = pde.domain
+    Ls = np.abs(pde.L_matrix(np.linspace(a, b, 33))).max(axis=0)
+    n = pde.n
+    for e, end in enumerate(("left", "right")):
+        held = {i for i in range(n) if drops[i][e]}
+        for i in held:
+            for j in range(n):
+                if j != i and Ls[i, j] > 0 and j not in held:
+                    raise ConfigError(f"plant.boundary.{end}", "held co-energies of "
+                                      "variables that L couples only together (a full L "
+                                      "mixes them: holding one alone is not built)",
+                                      f"{pde.variables[i]!r} held, {pde.variables[j]!r} "
+                                      "not")
+
+
 def schemes(pde: PortHamiltonianPDE) -> list:
     """Per conjugate pair, the integration by parts: ``A`` (the momentum equation's:
     efforts natural, strains L2 and momenta H1; the paper's configuration) or ``B``
@@ -635,6 +654,8 @@ def discretize(pde: PortHamiltonianPDE, N: int, method: str = "fem", degree: int
 
     offsets = np.r_[0, np.cumsum(sizes)].astype(int)
     nf = int(offsets[-1])
+    if coupled:
+        _check_coupled_ends(pde, drops)
 
     def end_column(k, end):
         """The boundary column (raw coefficients) of pair k's natural port at ``end``:

@@ -57,7 +57,11 @@ def c1_local(q: int) -> tuple:
     for k in range(2, q - 1):
         c = np.zeros(k + 1)
         c[k] = 1.0
-        rows.append(leg.legint(c, m=2, lbnd=-1))
+        r = leg.legint(c, m=2, lbnd=-1)
+        # scaled to a largest value 1 on [-1, 1] (the bubbles shrink like 1/k^2: unscaled,
+        # the mass matrix's condition grows with the degree)
+        t = np.linspace(-1.0, 1.0, 4 * q + 1)
+        rows.append(r / np.abs(leg.legval(t, r)).max())
     out = np.zeros((len(rows), q + 1))
     for i, r in enumerate(rows):
         out[i, :len(r)] = r

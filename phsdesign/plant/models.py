@@ -217,7 +217,10 @@ def _with_boundary(pde: PortHamiltonianPDE, model: str, boundary, comps) -> Port
     ports = {p.name: pairs[p.pair][0] if p.pair < len(pairs) else None for p in plist}
     outs = {p.name: p.output for p in plist}
     if model == "general":
-        outs = {p.name: f"{p.name}_rate" for p in plist}
+        # an effort port's output is the rate of its strain (its conjugate flow); a flow
+        # port's is its strain's co-energy, the effort
+        outs = {p.name: f"{p.name}_rate" if p.given != "flow" else f"{p.output}_effort"
+                for p in plist}
     return replace(pde, ports=ports, output_names=outs, terminations=terms,
                    port_list=tuple(replace(p, output=outs[p.name]) for p in plist))
 

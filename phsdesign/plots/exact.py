@@ -66,6 +66,11 @@ def spectrum_convergence(res) -> Figure:
     h = np.array([r["h"] for r in conv["rows"]])
     E = np.array([r["relative_error"] for r in conv["rows"]])
     ex = conv["exact"]
+    if E.ndim != 2 or not E.shape[1]:   # only rigid modes (s = 0) in the band
+        ax.text(0.5, 0.5, "no nonzero mode in the band: nothing to converge",
+                transform=ax.transAxes, ha="center", va="center")
+        ax.set_title(f"{res.name}: discretized vs exact open-loop spectrum", fontsize=10)
+        return fig
     for i in range(E.shape[1]):
         v = ex[i] if res.lossless else complex(*ex[i])
         lab = f"{abs(v):.6g} rad/s" if res.lossless else f"{v.real:.3g}{v.imag:+.6g}j"
@@ -94,15 +99,23 @@ def closed_loop_pde_poles(res) -> Figure:
     cl = res.closed_loop
     band = cl.w_max
     colors = ["tab:blue", "tab:orange", "tab:purple", "tab:brown"]
+    shown = 0
     for r, c in zip(res.refined, colors, strict=False):
         ev = r["eigenvalues"]
         ev = ev[(ev.imag > 0) & (ev.imag <= band) & (ev.real < 0)]
+        shown += ev.size
         ax.scatter(ev.imag, -ev.real, s=10, marker="+", color=c, lw=0.7, alpha=0.7,
                    label=f"refined n = {r['n_c']} (spectrum ends at {r['w_end']:.2g} rad/s)")
         if r["abscissa"] < 0 and r["abscissa_frequency"] <= band:
             ax.scatter([r["abscissa_frequency"]], [-r["abscissa"]], s=90, facecolors="none",
                        edgecolors=c, lw=1.3)
     p = cl.roots[(cl.roots.imag > 0) & (cl.roots.real < 0)]
+    shown += p.size
+    if not shown:   # only real poles in the band (a log-log plot of nothing)
+        ax.text(0.5, 0.5, "no complex pole in the band", transform=ax.transAxes,
+                ha="center", va="center")
+        ax.set_ylim(1e-6, 1.0)
+        ax.set_xlim(max(band, 1e-6) / 100, max(band, 1e-6) * 10)
     ax.scatter(p.imag, -p.real, s=16, marker="o", facecolors="none", edgecolors="k",
                lw=0.9, label=f"PDE closed loop ({cl.roots.size} poles, "
                + ("certified" if cl.certified else "NOT certified") + ")")

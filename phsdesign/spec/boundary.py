@@ -165,6 +165,10 @@ def resolve_end(value, end: str, model: str, comps) -> object:
             if c[0] in z and c[1] in z:
                 raise ConfigError(f"{key}.zero", f"one of {c[0]!r} and {c[1]!r} per pair "
                                   "(they are conjugate: one end condition each)", repr(z))
+            given = [p for p in (value.get("ports") or []) if p in c[:2]]
+            if given and (c[0] in z or c[1] in z):
+                raise ConfigError(f"{key}.zero", f"no condition on {c[0]!r}/{c[1]!r}: the "
+                                  f"port {given[0]!r} drives that pair", repr(z))
         out["zero"] = list(z)
     ports = value.get("ports", [])
     if isinstance(ports, str):

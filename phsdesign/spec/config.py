@@ -370,8 +370,14 @@ def check_plant_size(plant: dict, n_c, key: str, integral_float=False) -> int:
     ConfigError naming ``key``."""
     nv = n_variables(plant)
     n = check_state_size(n_c, nv, plant["model"], key, integral_float=integral_float)
-    return check_discretization_size(n, nv, resolve_discretization(
+    n = check_discretization_size(n, nv, resolve_discretization(
         plant.get("discretization")), key)
+    step = plant_size_step(plant)
+    if n % step:
+        raise ConfigError(key, f"a multiple of {step} (one spectral element per segment of "
+                          f"the piecewise coefficients, {step // nv} segments x {nv} "
+                          "variables)", f"{n}", hint=f"use {step * max(1, round(n / step))}")
+    return n
 
 
 def _resolve_plant(raw):
