@@ -377,12 +377,85 @@ def command(name: str | None = None):
     return deco
 
 
+#: Seconds between two progress lines when stderr is not a terminal, and before the
+#: first (a run that ends sooner prints none: an error stays the only line).
+PROGRESS_SECONDS = 5.0
+
+
+def progress_line(label: str, fraction: float, elapsed: float,
+                  detail: str | None = None) -> str:
+    """``robust: 40 % (16 of 40 samples), 35 s elapsed, about 50 s left``."""
+    f = min(max(float(fraction), 0.0), 1.0)
+    text = f"{label}: {100 * f:.0f} %" + (f" ({detail})" if detail else "")
+    text += f", {elapsed:.0f} s elapsed"
+    if 0 < f < 1:
+        text += f", about {elapsed * (1 - f) / f:.0f} s left"
+    return text
+
+
+class _Lines:
+    """Progress as plain lines on stderr (not a terminal: a log, a pipe, CI): a
+    background thread writes the latest state every PROGRESS_SECONDS."""
+
+    def __init__(self, label: str):
+        import threading
+        import time
+
+        self.label, self.fraction, self.detail = label, 0.0, None
+        self._clock = time.monotonic
+        self.t0 = self._clock()
+        self._stop = threading.Event()
+        self._lock = threading.Lock()
+        self._thread = threading.Thread(target=self._run, name="phsdesign-progress",
+                                        daemon=True)
+
+    def tick(self, fraction: float, detail: str | None = None):
+        self.fraction = min(max(float(fraction), 0.0), 1.0)
+        if detail is not None:
+            self.detail = str(detail)
+
+    def line(self) -> str:
+        return progress_line(self.label, self.fraction, self._clock() - self.t0,
+                             self.detail)
+
+    def _run(self):
+        while not self._stop.wait(PROGRESS_SECONDS):
+            with self._lock:
+                if self._stop.is_set():
+                    return
+                try:
+                    sys.stderr.write(self.line() + "\n")
+                    sys.stderr.flush()
+                except (OSError, ValueError):  # stderr closed: no more lines
+                    return
+
+    def __enter__(self):
+        self._thread.start()
+        return self
+
+    def __exit__(self, *exc):
+        # no line after this (one being written finishes first): the ending of the
+        # command, written next, stays the last line
+        self._stop.set()
+        with self._lock:
+            pass
+        return False
+
+
 @contextlib.contextmanager
 def progress(label: str):
-    """A progress callback ``tick(fraction)``: rich's bar on stderr when stderr is a
-    terminal (and not --quiet), a no-op otherwise."""
-    if not sys.stderr.isatty() or ui.quiet:
-        yield lambda fraction: None
+    """A progress callback ``tick(fraction, detail=None)`` on stderr, nothing with
+    --quiet: rich's bar on a terminal; otherwise (a log, a pipe) a plain line every
+    PROGRESS_SECONDS (:func:`progress_line`), the first after that long. With --json
+    too: stdout keeps its one document. Library searches that run long report the
+    same way through the ``phsdesign`` logger
+    (:func:`phsdesign.analysis.pde_spectrum.progress`)."""
+    if ui.quiet:
+        yield lambda fraction, detail=None: None
+        return
+    if not sys.stderr.isatty():
+        with _Lines(label) as lines:
+            yield lines.tick
         return
     from rich.console import Console
     from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
@@ -391,7 +464,12 @@ def progress(label: str):
                   TextColumn("{task.percentage:>3.0f}%"), TimeElapsedColumn(),
                   console=Console(stderr=True), transient=True) as bar:
         task = bar.add_task(label, total=1.0)
-        yield lambda fraction: bar.update(task, completed=min(max(fraction, 0.0), 1.0))
+
+        def tick(fraction, detail=None):
+            bar.update(task, completed=min(max(fraction, 0.0), 1.0),
+                       **({} if detail is None else {"description": f"{label} ({detail})"}))
+
+        yield tick
 
 
 def _version(value: bool):
