@@ -128,14 +128,15 @@ def _beam_task(key: str, out: Path, cdir: Path, fast: bool) -> dict:
     figs[name] = io.save_figure(plots.eigenvalue_panels(
         panels, f"Timoshenko beam, design {num}"), out / f"{name}.png")
     dt = FAST_DT if fast else None
-    s = sim.simulate(d, sim.scenario(d.config, dt=dt))
+    s = sim.simulate(d, sim.scenario(d.config, dt=dt), energy_balance=False)
     sim.write_simulation(s, out / key, d.config, plot=False)
     if key == "design1":
         figs["ErrorNorm"] = io.save_figure(plots.error_norm(s), out / "ErrorNorm.png")
         figs["EstimatedEnergies"] = io.save_figure(plots.energies(s),
                                                    out / "EstimatedEnergies.png")
     if key == "design2":
-        s_def = sim.simulate(d, sim.scenario(d.config, deformation=True, dt=dt))
+        s_def = sim.simulate(d, sim.scenario(d.config, deformation=True, dt=dt),
+                             energy_balance=False)
         sim.write_simulation(s_def, out / key, d.config, plot=False)
         figs["Deformation"] = io.save_figure(plots.deformation(s_def),
                                              out / "Deformation.png")
