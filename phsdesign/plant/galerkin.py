@@ -71,8 +71,83 @@ def _is_constant(fn, a, b) -> bool:
     return bool(np.ptp(v) <= 1e-14 * max(np.abs(v).max(), 1e-300))
 
 
+class ElementBasis:
+    """What the element bases of the Galerkin models share: their sizes, variables
+    named by index or kind, and the evaluation and exact integration of a variable's
+    field element by element. A basis supplies ``edges``, ``degree``, ``kinds`` and the
+    hooks ``_shape`` (its local functions), ``_element_dofs``, ``_inv`` (1/L of a
+    co-energy variable), ``size`` and ``_integral_points``."""
+
+    @property
+    def n_elements(self) -> int:
+        return len(self.edges) - 1
+
+    @property
+    def N(self) -> int:
+        return self.n_elements * self.degree
+
+    def _index(self, i) -> int:
+        """A variable index, or the first variable of a kind (``"momentum"``)."""
+        return self.kinds.index(i) if isinstance(i, str) else int(i)
+
+    def _raw_values(self, i: int, z) -> np.ndarray:
+        """(len(z), size): variable ``i`` at ``z`` over its basis coefficients."""
+        i = self._index(i)
+        z = np.atleast_1d(np.asarray(z, float))
+        e = np.clip(np.searchsorted(self.edges, z, side="right") - 1, 0, self.n_elements - 1)
+        x0, he = self.edges[e], self.edges[e + 1] - self.edges[e]
+        t = 2.0 * (z - x0) / he - 1.0
+        Phi = self._shape(i, t, he)
+        dofs = self._element_dofs(i)[e]
+        out = np.zeros((len(z), self.size(i)))
+        rows = np.repeat(np.arange(len(z)), Phi.shape[1])
+        cols = dofs.ravel()
+        keep = cols >= 0
+        np.add.at(out, (rows[keep], cols[keep]), Phi.ravel()[keep])
+        inv = self._inv(i)
+        if inv is not None:
+            tc = np.clip(t, -1.0 + 1e-13, 1.0 - 1e-13)     # inside element e
+            out *= np.asarray(inv(x0 + (tc + 1.0) * he / 2), float)[:, None]
+        return out
+
+    def integral(self, i: int, z, order: int = 1) -> np.ndarray:
+        """(len(z), size): int_a^z (z - t)^(order-1) / (order-1)! z_i(t) dt, exactly
+        (Gauss quadrature of degree enough for the polynomial integrand). order 2 is
+        the double integral (Cauchy's formula), e.g. w = int (z1 + int z3)."""
+        i = self._index(i)
+        z = np.atleast_1d(np.asarray(z, float))
+        inv = self._inv(i)
+        # with 1/L in the integrand (co-energy variables) a few more points: exact for
+        # piecewise constant L, which the element boundaries follow
+        tq, wq = gauss(self._integral_points(order) + (4 if inv is not None else 0))
+        dofs = self._element_dofs(i)
+        out = np.zeros((len(z), self.size(i)))
+        fact = float(np.prod(np.arange(1, order)))
+        for e in range(self.n_elements):
+            lo = self.edges[e]
+            hi = np.minimum(z, self.edges[e + 1])
+            act = np.flatnonzero(hi > lo)
+            if not len(act):
+                continue
+            he = self.edges[e + 1] - lo
+            width = hi[act] - lo                                   # (k,)
+            tt = lo + (tq[None, :] + 1.0) * width[:, None] / 2     # (k, nq) physical
+            ww = wq[None, :] * width[:, None] / 2
+            ker = ww * (z[act, None] - tt) ** (order - 1) / fact
+            if inv is not None:
+                ker = ker * np.asarray(inv(tt), float)
+            t = 2.0 * (tt.ravel() - lo) / he - 1.0
+            Phi = self._shape(i, t, np.full(t.size, he))
+            Phi = Phi.reshape(len(act), len(tq), -1)
+            loc = np.einsum("kq,kqj->kj", ker, Phi)
+            for j, d in enumerate(dofs[e]):
+                if d >= 0:
+                    out[act, d] += loc[:, j]
+        return self._to_state(i, out)
+
+
 @dataclass(frozen=True)
-class GalerkinBasis:
+class GalerkinBasis(ElementBasis):
     """The basis of a mixed Galerkin model: what consumers ask to reconstruct fields.
 
     Attributes
@@ -144,18 +219,6 @@ class GalerkinBasis:
         """Functions of variable ``i``: N for L2, N + 1 minus its essential ends for H1."""
         return dof_count(self.space(i), self.n_elements, self.degree, *self.drop(i))
 
-    @property
-    def n_elements(self) -> int:
-        return len(self.edges) - 1
-
-    @property
-    def N(self) -> int:
-        return self.n_elements * self.degree
-
-    def _index(self, i) -> int:
-        """A variable index, or the first variable of a kind (``"momentum"``)."""
-        return self.kinds.index(i) if isinstance(i, str) else int(i)
-
     def local_nodes(self, i) -> np.ndarray:
         i = self._index(i)
         return gauss(self.degree)[0] if self.space(i) == "L2" else lobatto(self.degree + 1)[0]
@@ -163,6 +226,15 @@ class GalerkinBasis:
     def _dofs(self, i) -> np.ndarray:
         i = self._index(i)
         return dof_map(self.space(i), self.n_elements, self.degree, *self.drop(i))
+
+    _element_dofs = _dofs
+
+    def _shape(self, i, t, he) -> np.ndarray:
+        """Its local functions: Lagrange at the element's nodes (he unused)."""
+        return lagrange(self.local_nodes(i), t)
+
+    def _integral_points(self, order: int) -> int:
+        return self.degree + order + 1
 
     def node_positions(self, i) -> np.ndarray:
         """Physical positions of the nodal functions of variable ``i`` (an index, or a
@@ -190,59 +262,6 @@ class GalerkinBasis:
             raise ValueError("with a full L a variable depends on the whole state: "
                              "use state_values")
         return self._to_state(i, self._raw_values(i, z))
-
-    def _raw_values(self, i: int, z) -> np.ndarray:
-        """(len(z), size): variable ``i`` at ``z`` over its nodal coefficients."""
-        z = np.atleast_1d(np.asarray(z, float))
-        e = np.clip(np.searchsorted(self.edges, z, side="right") - 1, 0, self.n_elements - 1)
-        x0, he = self.edges[e], self.edges[e + 1] - self.edges[e]
-        t = 2.0 * (z - x0) / he - 1.0
-        Phi = lagrange(self.local_nodes(i), t)
-        dofs = self._dofs(i)[e]
-        out = np.zeros((len(z), self.size(i)))
-        rows = np.repeat(np.arange(len(z)), Phi.shape[1])
-        cols = dofs.ravel()
-        keep = cols >= 0
-        np.add.at(out, (rows[keep], cols[keep]), Phi.ravel()[keep])
-        inv = self._inv(i)
-        if inv is not None:
-            tc = np.clip(t, -1.0 + 1e-13, 1.0 - 1e-13)     # inside element e
-            out *= np.asarray(inv(x0 + (tc + 1.0) * he / 2), float)[:, None]
-        return out
-
-    def integral(self, i: int, z, order: int = 1) -> np.ndarray:
-        """(len(z), N): int_a^z (z - t)^(order-1) / (order-1)! z_i(t) dt, exactly
-        (Gauss quadrature of degree enough for the polynomial integrand). order 2 is
-        the double integral (Cauchy's formula), e.g. w = int (z1 + int z3)."""
-        z = np.atleast_1d(np.asarray(z, float))
-        inv = self._inv(i)
-        # with 1/L in the integrand (co-energy variables) a few more points: exact for
-        # piecewise constant L, which the element boundaries follow
-        tq, wq = gauss(self.degree + order + 1 + (4 if inv is not None else 0))
-        nodes = self.local_nodes(i)
-        dofs = self._dofs(i)
-        out = np.zeros((len(z), self.size(i)))
-        fact = float(np.prod(np.arange(1, order)))
-        for e in range(self.n_elements):
-            lo = self.edges[e]
-            hi = np.minimum(z, self.edges[e + 1])
-            act = np.flatnonzero(hi > lo)
-            if not len(act):
-                continue
-            he = self.edges[e + 1] - lo
-            width = hi[act] - lo                                   # (k,)
-            tt = lo + (tq[None, :] + 1.0) * width[:, None] / 2     # (k, nq) physical
-            ww = wq[None, :] * width[:, None] / 2
-            ker = ww * (z[act, None] - tt) ** (order - 1) / fact
-            if inv is not None:
-                ker = ker * np.asarray(inv(tt), float)
-            Phi = lagrange(nodes, (2.0 * (tt.ravel() - lo) / he - 1.0))
-            Phi = Phi.reshape(len(act), len(tq), -1)
-            loc = np.einsum("kq,kqj->kj", ker, Phi)
-            for j, d in enumerate(dofs[e]):
-                if d >= 0:
-                    out[act, d] += loc[:, j]
-        return self._to_state(i, out)
 
     def load(self, i: int, fn) -> np.ndarray:
         """State block of variable ``i`` whose projected co-energy e^_i is the L2

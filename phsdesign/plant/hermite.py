@@ -41,7 +41,7 @@ import scipy.sparse as sps
 from numpy.polynomial import legendre as leg
 
 from ..errors import ConfigError
-from .galerkin import _is_constant, mesh_for, segment_weights
+from .galerkin import ElementBasis, _is_constant, mesh_for, segment_weights
 from .models import PortHamiltonianPDE
 from .quadrature import gauss, lagrange, lagrange_dx
 
@@ -79,7 +79,7 @@ def _c1_eval(q: int, t, d: int = 0) -> np.ndarray:
 
 
 @dataclass(frozen=True)
-class EBBasis:
+class EBBasis(ElementBasis):
     """The basis of an Euler-Bernoulli model: what consumers ask to reconstruct fields
     (the same interface as :class:`~phsdesign.plant.galerkin.GalerkinBasis`)."""
 
@@ -94,24 +94,26 @@ class EBBasis:
     sizes: tuple
     inverse_L: tuple     # per variable None or 1/L (co-energy variable)
 
-    @property
-    def n_elements(self) -> int:
-        return len(self.edges) - 1
-
-    @property
-    def N(self) -> int:
-        return self.n_elements * self.degree
-
     def c1(self, i) -> bool:
         """Variable i lies in the C1 space."""
         i = self._index(i)
         return (i == 0) == (self.scheme == "A")
 
-    def _index(self, i) -> int:
-        return self.kinds.index(i) if isinstance(i, str) else int(i)
-
     def size(self, i) -> int:
         return self.sizes[self._index(i)]
+
+    def _element_dofs(self, i) -> np.ndarray:
+        return self.dofs[self._index(i)]
+
+    def _inv(self, i):
+        return self.inverse_L[self._index(i)]
+
+    def _shape(self, i, t, he) -> np.ndarray:
+        """Its local functions, the slope functions scaled to physical slopes."""
+        return self._local(i, t) * self._scale(i, he)
+
+    def _integral_points(self, order: int) -> int:
+        return self.degree + order + 3
 
     def _local(self, i, t, d=0):
         """Local functions of variable i at reference points t (d-th derivative in t)."""
@@ -155,22 +157,7 @@ class EBBasis:
 
     def values(self, i, z) -> np.ndarray:
         """(len(z), size): energy variable i at z from its block of the state."""
-        i = self._index(i)
-        z = np.atleast_1d(np.asarray(z, float))
-        e = np.clip(np.searchsorted(self.edges, z, side="right") - 1, 0, self.n_elements - 1)
-        x0, he = self.edges[e], self.edges[e + 1] - self.edges[e]
-        t = 2.0 * (z - x0) / he - 1.0
-        Phi = self._local(i, t) * self._scale(i, he)
-        out = np.zeros((len(z), self.size(i)))
-        rows = np.repeat(np.arange(len(z)), Phi.shape[1])
-        cols = self.dofs[i][e].ravel()
-        keep = cols >= 0
-        np.add.at(out, (rows[keep], cols[keep]), Phi.ravel()[keep])
-        inv = self.inverse_L[i]
-        if inv is not None:
-            tc = np.clip(t, -1.0 + 1e-13, 1.0 - 1e-13)
-            out *= np.asarray(inv(x0 + (tc + 1.0) * he / 2), float)[:, None]
-        return self._to_state(i, out)
+        return self._to_state(i, self._raw_values(i, z))
 
     def end_value(self, i, end: str, derivative: int = 0, L=None) -> np.ndarray:
         """Row r (size(i),) with r @ x_i = the co-energy of variable i (derivative 0) or
@@ -194,36 +181,6 @@ class EBBasis:
                 row[d] += Phi[j]
         out = row @ self.T[i]
         return out if self.c1(i) else float(L) * out
-
-    def integral(self, i, z, order: int = 1) -> np.ndarray:
-        """(len(z), size): int_a^z (z - t)^(order-1) / (order-1)! z_i(t) dt."""
-        i = self._index(i)
-        z = np.atleast_1d(np.asarray(z, float))
-        inv = self.inverse_L[i]
-        tq, wq = gauss(self.degree + order + 3 + (4 if inv is not None else 0))
-        out = np.zeros((len(z), self.size(i)))
-        fact = float(np.prod(np.arange(1, order)))
-        for e in range(self.n_elements):
-            lo = self.edges[e]
-            hi = np.minimum(z, self.edges[e + 1])
-            act = np.flatnonzero(hi > lo)
-            if not len(act):
-                continue
-            he = self.edges[e + 1] - lo
-            width = hi[act] - lo
-            tt = lo + (tq[None, :] + 1.0) * width[:, None] / 2
-            ww = wq[None, :] * width[:, None] / 2
-            ker = ww * (z[act, None] - tt) ** (order - 1) / fact
-            if inv is not None:
-                ker = ker * np.asarray(inv(tt), float)
-            Phi = self._local(i, 2.0 * (tt.ravel() - lo) / he - 1.0)
-            Phi = Phi * self._scale(i, np.array([he]))[0][None, :]
-            Phi = Phi.reshape(len(act), len(tq), -1)
-            loc = np.einsum("kq,kqj->kj", ker, Phi)
-            for j, d in enumerate(self.dofs[i][e]):
-                if d >= 0:
-                    out[act, d] += loc[:, j]
-        return self._to_state(i, out)
 
     def load(self, i, fn) -> np.ndarray:
         """State block of variable i whose co-energy is the (weighted) L2 projection of
