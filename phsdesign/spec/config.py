@@ -35,7 +35,7 @@ from .discretization import dense_discretization as dense_discretization
 from .discretization import resolve_discretization as resolve_discretization
 from .discretization import size_step as size_step
 from .expr import ExpressionError, compile_expression
-from .piecewise import is_piecewise, piecewise_function, resolve_piecewise
+from .piecewise import breaks_in, is_piecewise, piecewise_function, resolve_piecewise
 from .yamlio import MAX_CONFIG_DEPTH, MAX_OVERRIDE_CHARS, YAMLLimitError, read_yaml, safe_load
 from .yamlio import dump_yaml as dump_yaml  # re-exported: the config's writer
 
@@ -859,7 +859,10 @@ def plant_size_step(plant: dict) -> int:
     disc = resolve_discretization(plant.get("discretization"))
     step = size_step(n_variables(plant), disc)
     if disc["method"] == "spectral":
-        step *= len(build_pde(plant).breaks) + 1
+        coeffs = list(plant["parameters"].values())
+        for sect in (plant.get("damping") or {}).values():
+            coeffs += list(sect.values())
+        step *= len(breaks_in(coeffs)) + 1
     return step
 
 

@@ -82,6 +82,13 @@ def piecewise_function(value, key: str, scalar_function):
     return f
 
 
+def breaks_in(values) -> tuple:
+    """The sorted breaks of the piecewise ones among config values (what
+    :attr:`~phsdesign.plant.models.PortHamiltonianPDE.breaks` gives for their plant)."""
+    return tuple(sorted({float(b) for v in values if is_piecewise(v)
+                         for b in v["piecewise"]["breaks"]}))
+
+
 def breaks_of(fn) -> tuple:
     """The breaks of a coefficient callable (empty for a smooth one)."""
     return tuple(getattr(fn, "breaks", ()))
