@@ -609,12 +609,16 @@ class ResultSet:
         self.expect = _LOADED.get(str(out), (None, None))[1]
         out.parent.mkdir(parents=True, exist_ok=True)
         try:
-            self.stage = Path(tempfile.mkdtemp(dir=out.parent, prefix=f".{out.name}.set-"))
-            self._fd = _hold(self.stage)
-            self._ino = os.stat(self.stage).st_ino
-            os.chmod(self.stage, _mode_of(out))
-            if out.is_dir():
-                with folder_lock(out, exclusive=False):  # no set is swapped in meanwhile
+            # under the shared swap lock: a publisher's _clean_stale (which holds it
+            # exclusively) never sees this stage made but not yet held, and no set is
+            # swapped in while the folder is linked
+            with folder_lock(out, exclusive=False):
+                self.stage = Path(tempfile.mkdtemp(dir=out.parent,
+                                                   prefix=f".{out.name}.set-"))
+                self._fd = _hold(self.stage)
+                self._ino = os.stat(self.stage).st_ino
+                os.chmod(self.stage, _mode_of(out))
+                if out.is_dir():
                     _link_tree(out, self.stage)
             self._marker(self.stage)
             self._snapshot = _inodes(self.stage)
