@@ -1,7 +1,7 @@
 """The design pipeline (paper Section 3): K, Assump:Rc, Q_c, the SPR-PH controller.
 
 ``design(cfg)`` runs discretize -> LQR (or a given K) -> Assump:A_BK -> Assump:Rc
-(with ``R_c: auto`` choosing alpha by bisection) -> (AREFinal) -> (JcBcL) and returns a
+(with ``R_c: auto`` choosing alpha: :mod:`.admissible`) -> (AREFinal) -> (JcBcL) and returns a
 :class:`Design` holding every matrix and every diagnostic a reviewer needs.
 """
 
@@ -11,29 +11,27 @@ import time
 from dataclasses import dataclass, field
 
 import numpy as np
-import scipy.linalg as sla
 
-from .. import numerics
 from ..controller import Controller, PHForm
 from ..errors import AssumptionError, SolverError
 from ..plant.discretize import PHSystem, eigenfrequencies
 from ..plant.fidelity import design_validity_or_reason
 from ..spec import config as config_mod
 from ..threads import blas_threads
+from .admissible import (  # noqa: F401  (re-exported: the Assump:Rc API)
+    NOISE_FACTOR,
+    RcCheck,
+    admissible,
+    admissible_alpha,
+    admissible_alpha_bound,
+    bounds_text,
+    check_rc,
+    rc_test,
+)
 from .feedback import check_hurwitz, load_gain, lqr_gain, spectral_abscissa
 from .observer import kyp_certificate, matching_errors, spr_ph_form
-from .riccati import (
-    HamiltonianSchur,
-    RiccatiResult,
-    are_residual,
-    hamiltonian_schur,
-    newton_check,
-    solve_spr_are,
-)
+from .riccati import RiccatiResult, hamiltonian_schur, newton_check, solve_spr_are
 
-#: Assump:Rc: an eigenvalue of H_M counts as imaginary when |Re lambda| is below this
-#: many times its own round-off uncertainty (the rule of :mod:`phsdesign.numerics`).
-NOISE_FACTOR = numerics.NOISE_FACTOR
 #: Largest accepted relative error of the R_c recovered from Q_c (eq. Rc) against the
 #: chosen alpha I. It is about cond(Q_c) x the Riccati residual: 1e-9 after Newton
 #: refinement on the paper's designs (cond 5e5), 5e-7 without it.
@@ -44,167 +42,6 @@ RC_RECOVERY_RTOL = 1e-5
 #: not a second Riccati solve; issue 22).
 CROSS_CHECK_MAX_N = 160
 CROSS_CHECK_RTOL = 1e-8
-
-
-@dataclass(frozen=True)
-class RcCheck:
-    """Result of the Assump:Rc test for one alpha."""
-
-    alpha: float
-    admissible: bool
-    distance: float  # min |Re lambda(H_M)|
-    relative_distance: float  # distance / ||H_M||_F
-    noise_ratio: float  # min over eigenvalues of |Re lambda| / (eps ||H_M||_F kappa)
-    n_rhp: int
-
-
-def rc_test(hs: HamiltonianSchur, alpha: float) -> RcCheck:
-    """Assump:Rc for R_c = alpha I from the ordered Schur form ``hs`` of H_M: no
-    imaginary eigenvalue.
-
-    An eigenvalue is taken as imaginary when |Re lambda| <= NOISE_FACTOR * eps *
-    ||H_M||_F * kappa(lambda) (:func:`phsdesign.numerics.axis_test_from_schur`, the rule
-    of :func:`phsdesign.numerics.imaginary_axis_test` on the same decomposition that
-    gives Q_c); besides, exactly n eigenvalues must lie in the open right half-plane
-    (the spectrum of a Hamiltonian matrix is symmetric about iR).
-    """
-    t = hs.axis_test(NOISE_FACTOR)
-    d = float(np.abs(t.eigenvalues.real).min())
-    ratio = t.min_ratio
-    ok = ratio > NOISE_FACTOR and t.n_rhp == hs.n
-    return RcCheck(alpha=float(alpha), admissible=bool(ok), distance=d,
-                   relative_distance=d / t.norm, noise_ratio=ratio, n_rhp=t.n_rhp)
-
-
-def check_rc(A_K, C_K, alpha: float) -> RcCheck:
-    """Assump:Rc for R_c = alpha I (:func:`rc_test` on a fresh decomposition)."""
-    n = A_K.shape[0]
-    return rc_test(hamiltonian_schur(A_K, alpha * np.eye(n), C_K), alpha)
-
-
-def _spr_admissible(A_K, C_K, alpha: float, hs: HamiltonianSchur) -> bool:
-    """The Schur route's own checks on ``hs``: n anti-stable eigenvalues, Q_c > 0 and a
-    small residual."""
-    try:
-        Qc = hs.solution()
-    except (AssumptionError, np.linalg.LinAlgError):
-        return False
-    if not np.all(np.isfinite(Qc)):
-        return False
-    try:
-        sla.cho_factor(Qc)
-    except np.linalg.LinAlgError:
-        return False
-    return bool(are_residual(Qc, A_K, alpha * np.eye(A_K.shape[0]), C_K) < 1e-6)
-
-
-def admissible(A_K, C_K, alpha: float, fast: bool = False) -> bool:
-    """alpha is admissible: Assump:Rc holds AND the anti-stable solution is Q_c > 0.
-
-    Measured on the beam (n_c = 320, alpha = 0.05; n_c = 160, alpha in (0.226, 0.2395)):
-    Assump:Rc holds (H_M has no imaginary eigenvalue for any alpha below 0.0749,
-    resp. 0.2395; tests/test_riccati.py checks this in the frequency domain) but the
-    anti-stable solution of (AREFinal) is indefinite (all three methods agree). That
-    solution is the maximal one (for X = -Q_c, (AREFinal) is a standard Riccati equation
-    whose solutions all lie above its anti-stabilizing one), so then no solution Q_c > 0
-    exists. The eigenvalue test alone is therefore not enough to bracket alpha.
-
-    One ordered Schur form of H_M serves both tests. ``fast=True`` skips the
-    imaginary-axis rule (its condition numbers) and keeps the Schur route's own checks:
-    n eigenvalues in the right half-plane, Q_c > 0 and a small residual. It is implied
-    by the full test, so a ``fast`` rejection is a rejection.
-    """
-    return _admissible_at(A_K, C_K, alpha, fast)[0]
-
-
-def _admissible_at(A_K, C_K, alpha, fast):
-    try:
-        hs = hamiltonian_schur(A_K, alpha * np.eye(A_K.shape[0]), C_K)
-    except (np.linalg.LinAlgError, SolverError):
-        return False, None
-    if not _spr_admissible(A_K, C_K, alpha, hs):
-        return False, hs
-    return (True if fast else rc_test(hs, alpha).admissible), hs
-
-
-def admissible_alpha_bound(A_K, C_K, start: float = 1.0, rel: float = 5e-3,
-                           max_expand: int = 60, criterion: str = "spr"
-                           ) -> tuple[float, float]:
-    """Bracket [lo, hi] of the largest admissible alpha (R_c = alpha I), by bisection.
-
-    ``criterion="spr"``: admissible means :func:`admissible` (Assump:Rc and Q_c > 0);
-    ``criterion="rc"``: Assump:Rc alone (:func:`check_rc`). Small alpha is always
-    admissible when A_K is Hurwitz (H_M tends to the block triangular
-    [[A_K, 0], [-C_K, -A_K^T]] and Q_c grows like 1/alpha), so the search starts from
-    ``start``, expands the bracket by factors of 4, then bisects in log scale until
-    hi/lo < 1 + rel. The admissible set is assumed to be an interval (0, alpha*); only
-    the bracket's ends are certified. Returns (lo, hi) with lo admissible and hi not;
-    hi = inf when no inadmissible alpha was found.
-
-    For ``spr`` each trial is one ordered Schur form of H_M with the Schur route's own
-    checks (the fast test of :func:`admissible`); the final ``lo`` is confirmed by the
-    imaginary-axis rule on the decomposition that trial already computed (no new one).
-    Should that fail, the bisection is redone with the full test.
-    """
-    if criterion == "spr":
-        kept = {}
-
-        def ok(a):
-            good, hs = _admissible_at(A_K, C_K, a, fast=True)
-            if good:
-                kept.clear()
-                kept[a] = hs
-            return good
-
-        lo, hi = _bisect(ok, start, rel, max_expand)
-        if lo == 0.0 or (lo in kept and rc_test(kept[lo], lo).admissible):
-            return lo, hi
-        return _bisect(lambda a: admissible(A_K, C_K, a), start, rel, max_expand)
-    if criterion == "rc":
-        return _bisect(lambda a: check_rc(A_K, C_K, a).admissible, start, rel, max_expand)
-    raise ValueError(f"unknown criterion {criterion!r}")
-
-
-def _bisect(ok, start, rel, max_expand) -> tuple[float, float]:
-    """Bracket the edge of {a : ok(a)} = (0, a*) in log scale (see admissible_alpha_bound)."""
-    lo, hi = None, None
-    a = float(start)
-    if ok(a):
-        lo = a
-        for _ in range(max_expand):
-            a *= 4.0
-            if not ok(a):
-                hi = a
-                break
-            lo = a
-        else:
-            return lo, float("inf")
-    else:
-        hi = a
-        for _ in range(max_expand):
-            a /= 4.0
-            if ok(a):
-                lo = a
-                break
-            hi = a
-        else:
-            return 0.0, hi
-    while hi / lo > 1.0 + rel:
-        mid = np.sqrt(lo * hi)
-        if ok(mid):
-            lo = mid
-        else:
-            hi = mid
-    return lo, hi
-
-
-def _bounds_text(A_K, C_K, alpha) -> str:
-    """The admissible range for an error message: Assump:Rc alone, and with Q_c > 0."""
-    lo, hi = admissible_alpha_bound(A_K, C_K, start=alpha)
-    _, hi_rc = admissible_alpha_bound(A_K, C_K, start=alpha, criterion="rc")
-    return (f"Assump:Rc holds for alpha < {hi_rc:.3g} and Q_c > 0 exists for alpha < "
-            f"{hi:.3g}: admissible alpha < {hi:.3g} (alpha = {lo:.3g} passes); use "
-            f"design.R_c: auto")
 
 
 @dataclass(frozen=True)
@@ -367,12 +204,14 @@ def _design(cfg, n_c, plant) -> Design:
     dcfg = cfg["design"]
     rc_info = {}
     if dcfg["R_c"] == "auto":
-        lo, hi = admissible_alpha_bound(A_K, C_K)
+        bounds = admissible_alpha(A_K, C_K)
+        lo, hi = bounds.lo, bounds.hi
         # no inadmissible alpha up to 4^60: take the largest one tested, still scaled
         alpha = dcfg["R_c_auto"]["safety"] * lo
         rc_info = {"R_c_mode": "auto", "admissible_alpha_below": hi,
                    "admissible_alpha_certified": lo,
-                   "R_c_auto_safety": dcfg["R_c_auto"]["safety"]}
+                   "R_c_auto_safety": dcfg["R_c_auto"]["safety"],
+                   "R_c_auto_search": bounds.info()}
     else:
         alpha = float(dcfg["R_c"])
         rc_info = {"R_c_mode": "fixed"}
@@ -393,7 +232,7 @@ def _design(cfg, n_c, plant) -> Design:
             f"Assumption Rc fails: H_M has eigenvalues on the imaginary axis for "
             f"R_c = {alpha:g} I at n_c = {P.n} (min |Re lambda| = {chk.distance:.2e}, "
             f"{chk.noise_ratio:.2g} times its round-off level); "
-            + _bounds_text(A_K, C_K, alpha))
+            + bounds_text(A_K, C_K, alpha))
     t["assumption_rc"] = time.perf_counter() - t0
 
     t0 = time.perf_counter()
@@ -408,7 +247,7 @@ def _design(cfg, n_c, plant) -> Design:
             f"no positive definite Q_c for R_c = {alpha:g} I at n_c = {P.n}: H_M has no "
             f"imaginary eigenvalues, but its anti-stable solution of (AREFinal), the "
             f"maximal one, is indefinite, so no solution Q_c > 0 exists; "
-            + _bounds_text(A_K, C_K, alpha)) from exc
+            + bounds_text(A_K, C_K, alpha)) from exc
     del hs
     cross = ric_cfg["cross_check"]
     if cross is None:
