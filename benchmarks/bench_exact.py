@@ -11,9 +11,13 @@
   target 5 s. (cxroots was measured elsewhere at 92 s for 30 roots.)
 - ``exact design 1 (process, band 2.8e6, figures)``: the whole command.
 - ``exact general_string.yaml (process)``: varying coefficients (issue 22: target 5 s).
+- ``exact tapered beam (process, default band)``: TAPERED below, band 3.2e6 rad/s, 196
+  roots (issue 22: target 30 s; 120 s before the step polynomial, the Taylor
+  exponential and the coarse search of :mod:`phsdesign.analysis.pde_spectrum`).
 - REPORTS: ``exact``'s estimate (made before the work, :func:`phsdesign.analysis.pde_spectrum.
   estimate_seconds`) against the time and the Magnus steps measured, for the general
-  string and a tapered beam (issue 22: within 3x).
+  string and the tapered beam at its default band and at 1e6 rad/s (issue 22: within
+  3x).
 """
 
 import os
@@ -98,8 +102,8 @@ def _process_string():
                     os.path.join(_tmp, "string")], check=True, capture_output=True, cwd=_tmp)
 
 
-#: The tapered beam of the estimate report: configs/beam.yaml with rho, I_rho ~ (1 - z)
-#: and (1 - z)^3, EI ~ (1 - z)^3 (a cantilever thinning towards its tip).
+#: The tapered beam of the estimate report: configs/beam.yaml with rho ~ (1 - z),
+#: EI and I_rho ~ (1 - z)^3 (a cantilever thinning towards its tip).
 TAPERED = ['plant.parameters.rho="0.0643 * (1 - z)"',
            'plant.parameters.EI="37.0116 * (1 - z)**3"',
            'plant.parameters.I_rho="2.1485e-6 * (1 - z)**3"']
@@ -113,8 +117,8 @@ def _estimates() -> str:
 
     rows = ["| plant | band [rad/s] | estimated [s] | measured [s] | ratio | Magnus steps "
             "estimated | done |", "|---|---:|---:|---:|---:|---:|---:|"]
-    # the tapered beam's default band (3.2e6 rad/s) takes about 400 s here: a lower one
-    cases = [("general_string.yaml", [], None), ("beam.yaml, tapered", TAPERED, 1e6)]
+    cases = [("general_string.yaml", [], None), ("beam.yaml, tapered", TAPERED, None),
+             ("beam.yaml, tapered", TAPERED, 1e6)]
     for name, over, band in cases:
         cfg = phsdesign.load_config(ROOT / "configs" / name.split(",")[0], over)
         t0 = time.perf_counter()
@@ -125,6 +129,14 @@ def _estimates() -> str:
                     f"{t:.1f} | {t / w['estimated_seconds']:.2f} | "
                     f"{w['magnus_steps_estimated']:.3g} | {w['magnus_steps']:.3g} |")
     return "\n".join(rows)
+
+
+def _process_tapered():
+    args = [sys.executable, "-m", "phsdesign.cli", "exact", str(ROOT / "configs" / "beam.yaml"),
+            "--out", os.path.join(_tmp, "tapered")]
+    for t in TAPERED:
+        args += ["--set", t]
+    subprocess.run(args, check=True, capture_output=True, cwd=_tmp)
 
 
 REPORTS = [_estimates]
@@ -146,4 +158,6 @@ BENCHMARKS = [
      "setup": _setup, "repeat": 2},
     {"name": "exact general_string.yaml (process)", "func": _process_string,
      "repeat": 2, "warmup": False, "target_s": 5.0},
+    {"name": "exact tapered beam (process, default band)", "func": _process_tapered,
+     "repeat": 1, "warmup": False, "target_s": 30.0},
 ]

@@ -442,8 +442,10 @@ def exact(target, config=None, overrides=(), omega=None, band: float | None = No
         if P.lossless:
             # the port check tests structure (signs and pairing of the ports), not the
             # truncation: the Magnus exponentials of a lossless plant on the axis stay
-            # in its group at any step, so the response's own tolerance serves
-            Gj, _ = P.transfer(1j * omega, rtol=1e-8)
+            # in its group at any step, so G + G^H = 0 holds for each Magnus product
+            # to round-off, and one product (each point at its base segments, no
+            # Richardson levels) checks it as the extrapolated G would
+            Gj = P.transfer_product(1j * omega)
             H = Gj + np.conj(np.swapaxes(Gj, 1, 2))
             port_curve = (np.linalg.norm(H, 2, axis=(1, 2))
                           / np.linalg.norm(Gj, 2, axis=(1, 2)))

@@ -6,7 +6,8 @@
   grid are refined by the Illinois method to 1e-14 relative. Damped plants: the lossless
   roots are followed by Muller's method while the damping grows from 0 to its value (a
   homotopy in 8 steps). Varying coefficients: roots at K and 2K Magnus segments,
-  extrapolated.
+  extrapolated; the search over the band runs once, at K / COARSE, its roots are
+  refined at K (where they are counted) and those at 2K next to them.
 - Closed loop: the zeros of chi_cl(s), started from given seeds (refined closed loops),
   from the open-loop exact spectrum and from the controller's poles, refined by Muller's
   method to 1e-13.
@@ -47,6 +48,15 @@ from . import zeros as Z
 
 #: Roots per counting rectangle (rectangles split the band; a miss is localized).
 CHUNK = 24
+#: Varying coefficients: the search over the band (the grid of sign changes, the
+#: damping homotopy) runs on this many times fewer Magnus segments than the pass at K
+#: that refines its roots (:func:`coarse_segments`). At K / 4 the steps span up to 4
+#: radians of the waves' phase, and a root moves by up to 2 % of the spacing (the
+#: tapered beam at 3.2e6 rad/s, measured; 0.4 % at 1e6), inside its bracket, which
+#: reaches to its neighbours' midpoints (:func:`axis_roots_near`). Two roots of a near
+#: crossing closer than that may go missing there: the count finds them (2 of 196 on
+#: that beam).
+COARSE = 4
 #: Muller tolerance (relative step).
 ROOT_RTOL = 1e-13
 #: :func:`axis_roots`: grid points below its first step (geometric), points of each
@@ -251,8 +261,32 @@ def deflated_search(logf, rect, known, w_max, k: int = 9):
     return _refine(logf, cand, w_max) if cand.size else cand
 
 
+def axis_strip(im):
+    """For :func:`certify`'s ``strip``, roots on the imaginary axis at ``im`` (sorted):
+    a rectangle's half-width is a quarter of the smallest spacing of the roots in it
+    and of its neighbours on either side (the first one's: also its distance to 0).
+    The vertical edges pass each root at that distance, and a root turns arg f by
+    about pi along an edge within a few times that distance of it, which the first
+    samples resolve in proportion to log(height / distance): a strip as wide as the
+    spacing where the rectangle is, rather than the band's smallest one, halves the
+    samples of a band whose roots are far apart but for a few (the tapered beam's
+    lowest mode, a quarter of the spacing from 0)."""
+    im = np.asarray(im, float)
+
+    def out(y0, y1):
+        lo = int(np.searchsorted(im, max(y0, 0.0)))
+        hi = int(np.searchsorted(im, y1))
+        pts = im[max(lo - 1, 0):hi + 1]
+        if y0 <= 0.0:
+            pts = np.concatenate([[0.0], pts])
+        gap = float(np.diff(pts).min()) if pts.size > 1 else float(y1 - max(y0, 0.0))
+        return -0.25 * gap, 0.25 * gap
+
+    return out
+
+
 def certify(logf, roots, w_max, rate=None, reseed=True, re_lo=None, re_hi=None,
-            rounds: int = 3, logf_for=None, zeros: int = 0):
+            rounds: int = 3, logf_for=None, zeros: int = 0, strip=None):
     """Counts on rectangles along the band; where a count exceeds the roots found, a
     deflated Muller search (:func:`deflated_search`) looks for the missing ones.
 
@@ -263,7 +297,10 @@ def certify(logf, roots, w_max, rate=None, reseed=True, re_lo=None, re_hi=None,
 
     ``zeros``: the multiplicity of the zero at s = 0 (module docstring): that many
     zeros are counted as found in the first rectangle and deflated in the searches, and
-    lead the returned roots (``roots`` itself holds the others)."""
+    lead the returned roots (``roots`` itself holds the others).
+
+    ``strip(y0, y1)``, when given, is the (re_lo, re_hi) of the rectangle from Im y0 to
+    y1 instead of the common ones (roots on the axis: :func:`axis_strip`)."""
     roots = np.asarray(roots, complex)
     roots = roots[roots != 0]
     at0 = np.zeros(int(zeros), complex)
@@ -282,6 +319,8 @@ def certify(logf, roots, w_max, rate=None, reseed=True, re_lo=None, re_hi=None,
     for again in range(rounds + 1):
         band = with0(roots[(roots.imag >= 0) & (roots.imag <= w_max)])
         rects, eta = _rectangles(band, w_max, re_lo, re_hi)
+        if strip is not None:
+            rects = [(*strip(y0, y1), y0, y1) for _, _, y0, y1 in rects]
         counts = []
         for i, r in enumerate(rects):
             _stage(f"counting{' again' if again else ''}: rectangle {i + 1} of "
@@ -396,6 +435,35 @@ def axis_roots(P: ExactPlant, w_max: float, segments=None, points: int | None = 
     return Z.bracket_real(g, grid, values=v)
 
 
+def axis_roots_near(P: ExactPlant, w_max: float, near, segments=None):
+    """Lossless plant: the zeros of chi(jw) in (0, w_max] at ``segments`` next to the
+    zeros ``near`` of the same plant at other segments (Magnus products of the same
+    function, whose zeros differ by their truncation errors: 1e-9 to 1e-5 of the
+    spacing). The sign changes are sought on 3 points per zero, the zero +- 1e-3 of its
+    distance to its neighbours and the midpoints between neighbours, then refined by
+    the Illinois method as :func:`axis_roots` does: 3 points per zero instead of that
+    grid's 50 or more. A zero that this misses (two of them moved past one another, or
+    one that ``near`` lacks) is missing from the count that follows, which finds it
+    (:func:`certify`)."""
+    r = np.sort(np.asarray(near, complex).imag)
+    r = r[(r > 0) & (r <= w_max)]
+    if r.size == 0:
+        return r
+
+    def g(w):
+        return P.char_normalized(1j * np.atleast_1d(w), segments).real
+
+    nb = np.concatenate([[0.0], r, [w_max]])
+    gap = np.minimum(r - nb[:-2], np.where(nb[2:] > r, nb[2:] - r, np.inf))
+    pts = np.unique(np.concatenate([0.5 * (nb[1:] + nb[:-1]), r - 1e-3 * gap,
+                                    np.minimum(r + 1e-3 * gap, w_max), [w_max]]))
+    pts = pts[pts > 0]
+    _stage(f"sign changes of chi(jw) next to {r.size} roots")
+    v = g(pts)
+    _stage("Illinois on the sign changes")
+    return Z.bracket_real(g, pts, values=v)
+
+
 def _axis_real(P: ExactPlant, w_max: float) -> bool:
     """chi(jw) real on the imaginary axis up to w_max (the sign-change route applies)."""
     if not P.lossless:
@@ -427,24 +495,56 @@ def _plant_spectrum(P: ExactPlant, w_max: float, seeds, steps: int) -> ZeroSet:
         est[nz] = roundoff(lambda s: P2.log_char(s), roots[nz])
     else:
         K = P.band_segments(w_max)
-        # the roots at K only serve the extrapolation: the count is made once, at 2K
+        # the search over the band (the grid of sign changes, or the damping homotopy)
+        # runs once, on a coarser product (COARSE); its roots are refined at K, where
+        # the count certifies them, and those at K refined at 2K, one partner each
+        # (next to them on the axis, or Muller): the Richardson pairs. When a root at
+        # K finds no partner of its own at 2K, the count is made again at 2K (and a
+        # root that it adds there gets its K partner from itself)
         _stage("roots", prefix=f"K = {K} Magnus segments")
-        r1, *_ = _plant_roots(P, w_max, K, seeds, steps, count=False)
+        r1, counts, found, method = _plant_roots(P, w_max, K, seeds, steps,
+                                                 coarse=coarse_segments(P, K))
+        at0, r1 = r1[r1 == 0], r1[r1 != 0]
         _stage("roots", prefix=f"2K = {2 * K} Magnus segments")
-        r2, counts, found, method = _plant_roots(P, w_max, 2 * K, r1, steps)
-        at0, r2 = r2[r2 == 0], r2[r2 != 0]
-        # a root the count added at 2K gets its K partner from itself
-        near = np.array([np.abs(r1 - z).min() if r1.size else np.inf for z in r2])
-        lone = r2[near > 1e-6 * np.maximum(np.abs(r2), 1.0)]
-        if lone.size:
-            extra = _refine(_deflated(lambda s: P.log_char(s, K), k0), lone, 1.1 * w_max)
-            r1 = np.concatenate([r1, extra])
+        r2, *_ = _plant_roots(P, w_max, 2 * K, r1, steps, count=False, near=True)
+        counted = f"counted at K = {K}"
+        if not one_to_one(r1, r2):
+            r2, counts, found, method = _plant_roots(P, w_max, 2 * K, r2, steps, near=True)
+            at0, r2 = r2[r2 == 0], r2[r2 != 0]
+            counted = f"counted at 2K = {2 * K}"
+            # a root the count added at 2K gets its K partner from itself
+            near = np.array([np.abs(r1 - z).min() if r1.size else np.inf for z in r2])
+            lone = r2[near > 1e-6 * np.maximum(np.abs(r2), 1.0)]
+            if lone.size:
+                extra = _refine(_deflated(lambda s: P.log_char(s, K), k0), lone,
+                                1.1 * w_max)
+                r1 = np.concatenate([r1, extra])
         r1m = np.array([r1[np.argmin(np.abs(r1 - z))] if r1.size else np.nan for z in r2])
         roots = np.concatenate([at0, (RICHARDSON * r2 - r1m) / (RICHARDSON - 1.0)])
         est = np.concatenate([np.zeros(at0.size), np.abs(r2 - r1m) / (RICHARDSON - 1.0)])
-        method += f", Magnus K = {K} and {2 * K} + Richardson"
+        method += f", Magnus K = {K} and {2 * K} + Richardson ({counted})"
     return ZeroSet(roots, counts, found, w_max, method, est, time.perf_counter() - t0,
                    zeros=int(np.count_nonzero(roots == 0)))
+
+
+def one_to_one(r1, r2, share: float = 0.05) -> bool:
+    """The roots ``r1`` and ``r2`` of two Magnus products pair up: as many of each, and
+    each root's nearest in the other set has it as its own nearest, at a distance
+    below ``share`` of the root's distance to its next neighbour in its own set (the
+    Richardson partners of :func:`plant_spectrum`: their distance is the products'
+    truncation error, 1e-9 to 1e-5 of the spacing)."""
+    r1, r2 = np.asarray(r1, complex), np.asarray(r2, complex)
+    if r1.size != r2.size:
+        return False
+    if r1.size < 2:
+        return r1.size == 0 or bool(np.abs(r1[0] - r2[0]) <= share * max(abs(r1[0]), 1.0))
+    d = np.abs(r1[:, None] - r2[None, :])
+    j = np.argmin(d, axis=1)
+    if not np.array_equal(np.argmin(d, axis=0)[j], np.arange(r1.size)):
+        return False
+    own = np.abs(r1[:, None] - r1[None, :])
+    np.fill_diagonal(own, np.inf)
+    return bool(np.all(d[np.arange(r1.size), j] <= share * own.min(axis=1)))
 
 
 def _deflated(logf, k0: int):
@@ -461,10 +561,24 @@ def _with_zeros(rate, k0: int):
     return lambda s: rate(s) + k0 / np.maximum(np.abs(np.atleast_1d(s)), 1e-300)
 
 
-def _plant_roots(P, w_max, segments, seeds, steps, count: bool = True):
+def coarse_segments(P, K: int) -> int:
+    """The Magnus segments of the coarse search before the passes at K and 2K
+    (:func:`_plant_roots`): K / COARSE, at least the plant's least."""
+    return int(max(P.segments, np.ceil(K / COARSE)))
+
+
+def _plant_roots(P, w_max, segments, seeds, steps, count: bool = True,
+                 coarse: int | None = None, near: bool = False):
     """Roots with Im in [0, w_max] at ``segments`` (None: constant coefficients); with
     ``count``, certified by :func:`certify` (which may add roots; the zeros at s = 0
-    lead the roots it returns). Without ``count``: the roots other than 0."""
+    lead the roots it returns). Without ``count``: the roots other than 0.
+
+    ``coarse`` (varying coefficients): the search over the band (the grid of sign
+    changes, or the lossless roots and the damping homotopy but its last step) is made
+    at these segments, and its roots are then refined at ``segments`` (next to them on
+    the axis, :func:`axis_roots_near`, or the last homotopy step). ``near``: ``seeds``
+    are the roots of the same plant at other segments (lossless: refined next to them
+    on the axis instead of the grid)."""
     k0 = P.zero_order()
 
     def logf(s):
@@ -473,18 +587,30 @@ def _plant_roots(P, w_max, segments, seeds, steps, count: bool = True):
     rate = _with_zeros(P.phase_rate, k0)
 
     if _axis_real(P, w_max):
-        roots = 1j * axis_roots(P, w_max, segments)
+        if near and seeds is not None:
+            roots = 1j * axis_roots_near(P, w_max, seeds, segments)
+        elif coarse is not None:
+            _stage("roots", prefix=f"K / {COARSE} = {coarse} Magnus segments")
+            r0 = axis_roots(P, w_max, coarse)
+            _stage("roots", prefix=f"K = {segments} Magnus segments")
+            roots = 1j * axis_roots_near(P, w_max, 1j * r0, segments)
+        else:
+            roots = 1j * axis_roots(P, w_max, segments)
         method = "sign changes of chi(jw) (Illinois)"
-        # the roots lie on the axis: a strip a quarter of their smallest spacing wide
+        # the roots lie on the axis: strips a quarter of their smallest spacing wide,
+        # each rectangle's own (axis_strip)
         im = np.sort(roots.imag)
         gap = float(np.diff(np.concatenate([[0.0], im])).min()) if im.size else w_max
         re_lo, re_hi = -0.25 * gap, 0.25 * gap
+        strip = axis_strip(im)
     else:
+        strip = None
         method = "Muller (damping homotopy from the lossless roots)"
         if seeds is None:
             L = P.scaled(0.0)
+            hs = segments if coarse is None else coarse
             if _axis_real(L, w_max):
-                roots = 1j * axis_roots(L, 1.1 * w_max, segments)
+                roots = 1j * axis_roots(L, 1.1 * w_max, hs)
             else:
                 roots = np.asarray(_discrete_seeds(P, w_max), complex)
                 roots = roots[np.abs(roots) > 1e-9 * w_max]
@@ -496,7 +622,10 @@ def _plant_roots(P, w_max, segments, seeds, steps, count: bool = True):
             for i, a in enumerate(np.linspace(0.0, 1.0, steps + 1)[1:]):
                 _stage(f"damping homotopy, step {i + 1} of {steps}")
                 Pa = P.scaled(a)
-                roots = _refine(_deflated(lambda s, Pa=Pa: Pa.log_char(s, segments),
+                # the steps before the last follow the roots on the coarse product;
+                # the last one lands on the roots at ``segments``
+                Ka = segments if i == steps - 1 else hs
+                roots = _refine(_deflated(lambda s, Pa=Pa, Ka=Ka: Pa.log_char(s, Ka),
                                           Pa.zero_order()), roots, 1.1 * w_max)
         else:
             _stage(f"Muller from {np.size(seeds)} roots")
@@ -506,6 +635,7 @@ def _plant_roots(P, w_max, segments, seeds, steps, count: bool = True):
     if not count:
         return roots, None, None, method
     roots, counts, found = certify(logf, roots, w_max, rate=rate, re_lo=re_lo, re_hi=re_hi,
+                                   strip=strip,
                                    logf_for=_segments_for(P, w_max, segments,
                                                           lambda K: (lambda s: P.log_char(s, K))),
                                    zeros=k0)
@@ -778,6 +908,11 @@ RESPONSE_SAMPLE = 32
 #: (measured 5-7 and 12-19).
 ILLINOIS_PER_ROOT = 7.0
 ILLINOIS_CALLS = 14
+#: :func:`axis_roots_near` (varying coefficients, lossless): its points per root, and
+#: Illinois from its brackets, points per root and calls (measured 4-5 and 8-10).
+NEAR_POINTS = 3.0
+NEAR_ILLINOIS_PER_ROOT = 5.0
+NEAR_ILLINOIS_CALLS = 10
 #: The damping homotopy (damped plants): HOMOTOPY_STEPS Muller runs from the lossless
 #: roots, each about MULLER_PER_ROOT points per root in MULLER_CALLS calls (measured
 #: 6 and 7 on the general string; the same once more from the roots at K at 2K).
@@ -904,11 +1039,12 @@ class Work:
                          if phase is None or p.startswith(phase)))
 
 
-def _response_work(P, work: Work, s, phase: str):
+def _response_work(P, work: Work, s, phase: str, levels: bool = True):
     """The frequency response at the points ``s`` (ExactPlant.transfer): constant
     coefficients one propagation of all points; varying ones per group of points with
     the same base segments (a power of 2 times the least), the Richardson levels
-    K, 2K, 4K, ... (RESPONSE_LEVELS, capped like transfer's loop)."""
+    K, 2K, 4K, ... (RESPONSE_LEVELS, capped like transfer's loop); without ``levels``
+    the first only (ExactPlant.transfer_product, the port check)."""
     from ..plant.exact import MAX_SEGMENTS
 
     s = np.atleast_1d(np.asarray(s, complex))
@@ -930,9 +1066,10 @@ def _response_work(P, work: Work, s, phase: str):
         K = int(min(P.segments * 2 ** int(lv), MAX_SEGMENTS))
         n = float(sel.sum()) * scale
         g = float(grow[sel].mean()) if grow.any() else 0.0
-        for weight, levels in ((0.5, RESPONSE_LEVELS[0]), (0.5, RESPONSE_LEVELS[1])):
-            Ks = [K, 2 * K]
-            while len(Ks) < levels and 2 * Ks[-2] <= RESPONSE_MAX_SEGMENTS:
+        for weight, nlev in (((0.5, RESPONSE_LEVELS[0]), (0.5, RESPONSE_LEVELS[1]))
+                             if levels else ((1.0, 1),)):
+            Ks = [K, 2 * K][:nlev]
+            while len(Ks) < nlev and 2 * Ks[-2] <= RESPONSE_MAX_SEGMENTS:
                 Ks.append(2 * Ks[-1])
             for Kc in Ks:
                 m = _magnus_segments(P, Kc)
@@ -957,27 +1094,46 @@ def _spectrum_work(P, work: Work, w_max: float, R: float, phase: str, K=None,
     segments K (None: constant coefficients, the growth segments). ``roots``: how the
     roots are found, ``axis`` (lossless: the grid of :func:`axis_roots` and Illinois),
     ``homotopy`` (damped: the lossless roots on 1.1 w_max, then HOMOTOPY_STEPS Muller
-    runs), ``refine`` (Muller from the roots of the pass before) or ``seeds`` (Muller
-    from the closed loop's seeds). With ``count`` the argument principle of
-    :func:`certify` on rectangles of CHUNK roots, each at the segments its top needs
-    (:func:`_segments_for`): the first samples follow the phase-rate bound along the
-    edges (its integral over the band, divided by MAX_STEP, per vertical edge and
-    pass) plus the roots' own 1 / |s - r| near the edges (COUNT_PER_ROOT) and a
-    minimum per rectangle. With ``roundoff`` the round-off estimate of each root."""
+    runs), ``near`` (lossless: :func:`axis_roots_near` next to the roots of the pass
+    before), ``refine`` (Muller from the roots of the pass before) or ``seeds``
+    (Muller from the closed loop's seeds). With K (varying coefficients) ``axis`` and
+    ``homotopy`` search at :func:`coarse_segments` and refine at K (the last homotopy
+    step; ``near`` on the axis), as :func:`_plant_roots` does. With ``count`` the
+    argument principle of :func:`certify` on rectangles of CHUNK roots, each at the
+    segments its top needs (:func:`_segments_for`): the first samples follow the
+    phase-rate bound along the edges (its integral over the band, divided by MAX_STEP,
+    per vertical edge and pass) plus the roots' own 1 / |s - r| near the edges
+    (COUNT_PER_ROOT) and a minimum per rectangle. With ``roundoff`` the round-off
+    estimate of each root."""
     mean, top = _band_segments(P, w_max, K)
     if roots in ("axis", "homotopy"):
         lossless = roots == "axis"
         w_axis = w_max if lossless else 1.1 * w_max
         L = P if lossless else P.scaled(0.0)
+        # varying coefficients: the search runs at the coarse segments
+        # (coarse_segments), then its roots are refined at K (_plant_roots)
+        cm = ct = mean
+        if K is not None:
+            cm = ct = _band_segments(P, w_max, coarse_segments(P, K))[0]
+        else:
+            ct = top
         rate = float(L.phase_rate(np.array([1j * w_axis]))[0]) * w_axis
         grid = min(max(2000.0, 8 * rate), 400_000.0) + LOW_POINTS - 1
-        work.add(phase + " grid", 1, grid, mean, top)
+        work.add(phase + " grid", 1, grid, cm, ct)
         Ra = R * (w_axis / w_max)
         work.add(phase + " roots", ILLINOIS_CALLS, ILLINOIS_PER_ROOT * Ra / ILLINOIS_CALLS,
-                 mean, top)
+                 cm, ct)
         if not lossless:
-            work.add(phase + " roots", HOMOTOPY_STEPS * MULLER_CALLS,
-                     MULLER_PER_ROOT * Ra / MULLER_CALLS, mean, top)
+            last = 1 if K is not None else 0
+            work.add(phase + " roots", (HOMOTOPY_STEPS - last) * MULLER_CALLS,
+                     MULLER_PER_ROOT * Ra / MULLER_CALLS, cm, ct)
+            if last:
+                work.add(phase + " roots", MULLER_CALLS, MULLER_PER_ROOT * Ra / MULLER_CALLS,
+                         mean, top)
+        elif K is not None:
+            _near_work(work, phase, R, mean, top)
+    elif roots == "near":
+        _near_work(work, phase, R, mean, top)
     elif roots == "refine":
         work.add(phase + " roots", MULLER_CALLS, MULLER_PER_ROOT * R / MULLER_CALLS,
                  mean, top)
@@ -1013,6 +1169,13 @@ def _spectrum_work(P, work: Work, w_max: float, R: float, phase: str, K=None,
                  m2, t2)
 
 
+def _near_work(work: Work, phase: str, R: float, mean: float, top: float):
+    """:func:`axis_roots_near`: NEAR_POINTS points per root, then Illinois."""
+    work.add(phase + " roots", 1, NEAR_POINTS * R, mean, top)
+    work.add(phase + " roots", NEAR_ILLINOIS_CALLS,
+             NEAR_ILLINOIS_PER_ROOT * R / NEAR_ILLINOIS_CALLS, mean, top)
+
+
 def _open_loop_work(P, band: float, work: Work | None = None) -> Work:
     """:func:`plant_spectrum`'s calls (:func:`work_model`)."""
     work = Work([]) if work is None else work
@@ -1020,11 +1183,11 @@ def _open_loop_work(P, band: float, work: Work | None = None) -> Work:
     how = "axis" if P.lossless else "homotopy"
     if P.constant:
         _spectrum_work(P, work, band, R, "open loop", None, how, roundoff=True)
-    else:  # the roots at K (not counted) and at 2K (counted), extrapolated
+    else:  # the roots at K (counted) and at 2K (refined from them), extrapolated
         K = P.band_segments(band)
-        _spectrum_work(P, work, band, R, "open loop", K, how, count=False)
+        _spectrum_work(P, work, band, R, "open loop", K, how)
         _spectrum_work(P, work, band, R, "open loop", 2 * K,
-                       "axis" if P.lossless else "refine")
+                       "near" if P.lossless else "refine", count=False)
     return work
 
 
@@ -1048,8 +1211,10 @@ def work_model(P, band: float, omega=None, line: float = 0.05, closed_loop: bool
     if omega is not None:
         w = np.asarray(omega, float)
         _response_work(P, work, w * (1j + line), "response")
-        if P.lossless:  # the port check on the axis: the same segments, |s| within 0.1 %
+        if P.lossless and P.constant:  # the port check on the axis: the same work
             work.rows += [r for r in work.rows if r[0].startswith("response")]
+        elif P.lossless:  # varying: one Magnus product (ExactPlant.transfer_product)
+            _response_work(P, work, w * 1j, "response port check", levels=False)
     _open_loop_work(P, band, work)
     if closed_loop:
         R = root_count(P, band)
@@ -1158,8 +1323,8 @@ def machine_factor(refresh: bool = False) -> float:
 #: both ends, hub), where large stacks and partly active loops cost more per step than
 #: the small ones of a calibration. Other kinds are calibrated on the plant itself.
 SPEED_TABLE = {
-    (False, 2, 1, True): (3.5e-4, 0.0, 1.0e-6, 4.4e-7),
-    (False, 4, 2, True): (4.5e-4, 0.0, 2.7e-5, 3.9e-6),
+    (False, 2, 1, True): (3.5e-4, 0.0, 1.0e-6, 2.0e-7),
+    (False, 4, 2, True): (4.5e-4, 0.0, 2.7e-5, 1.6e-6),
     (True, 2, 1, True): (3.0e-4, 2.0e-6, 1.2e-5, 9.3e-7),
     (True, 4, 2, True): (4.5e-4, 1.2e-5, 3.0e-5, 3.3e-7),
     (True, 4, 2, False): (5.0e-4, 1.5e-5, 1.0e-4, 5.4e-7),
@@ -1375,8 +1540,10 @@ def estimate_seconds(P, band: float, omega=None, line: float = 0.05,
       the damping homotopy; the counts of :func:`certify` on rectangles of CHUNK roots
       (samples from the integral of the phase-rate bound, per root and per rectangle),
       each at the segments its top needs; the round-off estimate (constant
-      coefficients). Varying coefficients: a pass at K = band_segments(band) without
-      the counts and one at 2K with them (the Richardson pair).
+      coefficients). Varying coefficients: the search at K / COARSE (the grid or the
+      homotopy but its last step), a pass at K = band_segments(band) next to its roots
+      with the counts, and one at 2K next to those without them (the Richardson pair;
+      :func:`axis_roots_near` for a lossless plant, Muller for a damped one).
     - Closed loop: Muller from its seeds, the counts and the round-off estimate, for
       the open loop's roots plus ``controller_poles`` (default: a quarter more plus
       10), each point also evaluating the controller (CONTROLLER_POINT_SECONDS).

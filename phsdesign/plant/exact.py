@@ -98,7 +98,9 @@ the sum of the factors' phases, continuous up to multiples of 2 pi).
 
 Coefficients that vary along zeta use the fourth-order Magnus method on K segments,
 Phi_k = expm(h/2 (A1 + A2) + sqrt(3)/12 h^2 [A2, A1]) with A1, A2 = M at the two Gauss
-points of the segment. It is symmetric, so its error expands in even powers (h^4, h^6)
+points of the segment (:mod:`phsdesign.plant.magnus`: the exponent as a polynomial in
+s whose matrices are computed once per piece and K, and a Taylor exponential without
+solves). It is symmetric, so its error expands in even powers (h^4, h^6)
 and one Richardson step R_K = (16 G_2K - G_K) / 15 removes the h^4 term. ``transfer``
 reports |R_K - R_K/2| plus a round-off term as the error estimate of R_K (in the
 asymptotic range it exceeds the true error) and doubles K until it meets the tolerance.
@@ -115,8 +117,8 @@ import numpy as np
 import scipy.linalg as sla
 
 from ..errors import ConfigError
-from ..numerics import expm_2x2
 from ..numerics import expm_stack as expm
+from . import magnus as M4
 from .models import PortHamiltonianPDE, first_order_form
 
 EPS = np.finfo(float).eps
@@ -126,9 +128,10 @@ MAX_SEGMENTS = 20_000
 RICHARDSON = 16.0
 #: Largest growth exp(kappa h) allowed on one segment (cond(Phi_k) <= GROWTH^2).
 GROWTH = np.e**2
-#: Matrix entries per batched expm of the Magnus steps (frequencies x segments x n x n):
-#: about 16 MB of complex numbers.
-MAGNUS_BLOCK_ENTRIES = 1_000_000
+#: Matrix entries per block of Magnus steps (frequencies x segments x n x n): about
+#: 4 MB of complex numbers (their exponentials in chunks of
+#: :data:`phsdesign.plant.magnus.EXPM_CHUNK_ENTRIES`).
+MAGNUS_BLOCK_ENTRIES = 262_144
 #: Points at which :meth:`ExactPlant.phase_rate` evaluates eigenvalues on long inputs.
 _RATE_POINTS = 64
 #: Sample points on [a, b] at which coefficients are tested for being constant.
@@ -136,6 +139,9 @@ _SAMPLES = 101
 #: Singular values of chi's normalized matrix at s = 0 below this are zero eigenvalues
 #: (:meth:`ExactPlant.zero_order`; structural zeros come out at round-off, 1e-16).
 ZERO_RTOL = 1e-10
+#: Step polynomials (:meth:`ExactPlant._step_polynomial`) kept per plant: a few MB each
+#: at the largest segment counts.
+_STEP_CACHE = 12
 
 
 @dataclass(frozen=True)
@@ -320,6 +326,7 @@ class ExactPlant:
         #: pde_spectrum.estimate_seconds` predicts, reported beside it.
         self.work = [0]
         self._zero = {}
+        self._steps = {}
 
     # -------------------------------------------------------------- coefficients
     def _coefficients(self, zeta):
@@ -439,26 +446,26 @@ class ExactPlant:
         return X, logdet
 
     def _propagate_magnus(self, s, X, logdet, bal, pa, pb, K0):
-        """Varying coefficients on [pa, pb]: K0 fourth-order Magnus steps."""
+        """Varying coefficients on [pa, pb]: K0 fourth-order Magnus steps
+        (:mod:`phsdesign.plant.magnus`): their exponents from the step polynomial in s
+        (or from M at the Gauss points, with Kelvin-Voigt damping) and their
+        exponentials in blocks of segments, one batched expm per block: vectorized
+        over frequencies and segments."""
         k = s.size
         self.work[0] += k * K0
         h = (pb - pa) / K0
-        g = np.sqrt(3.0) / 6.0
-        # the coefficients at every Gauss point at once, then the fourth-order Magnus
-        # steps (two Gauss points per segment) and their exponentials in blocks of
-        # segments, one batched expm per block: vectorized over frequencies and segments
-        j = np.arange(K0)
-        zg = np.column_stack([pa + (j + 0.5 - g) * h, pa + (j + 0.5 + g) * h]).ravel()
-        lin, tau, c = self._coefficients(zg)
+        W = self._step_polynomial(pa, pb, K0, bal)
+        if W is None:
+            lin, tau, c = self._coefficients(M4.gauss_points(pa, pb, K0))
         block = max(1, int(MAGNUS_BLOCK_ENTRIES // max(k * self.n * self.n, 1)))
         for j0 in range(0, K0, block):
             j1 = min(K0, j0 + block)
-            sl = slice(2 * j0, 2 * j1)
-            A = self._M_from(s, lin[sl], tau[sl], c[sl]) * bal  # (k, 2B, n, n)
-            A1, A2 = A[:, 0::2], A[:, 1::2]
-            Om = 0.5 * h * (A1 + A2) + (np.sqrt(3.0) / 12.0) * h * h * (
-                _apply(A2, A1) - _apply(A1, A2))
-            Phi = expm_2x2(Om) if self.n == 2 else expm(Om)
+            if W is not None:
+                Om = M4.exponents(s, W, j0, j1)
+            else:
+                sl = slice(2 * j0, 2 * j1)
+                Om = M4.direct_exponents(self, s, lin[sl], tau[sl], c[sl], h, bal)
+            Phi = M4.exponentials(Om)
             if self.fast and self.ns == 1:
                 # one column: no subspace to keep independent, so the block's product
                 # is formed first (a scaled product tree) and applied once
@@ -469,6 +476,17 @@ class ExactPlant:
             for b in range(j1 - j0):
                 X, logdet = self._qr_step(self._advance(Phi[b], X), logdet)
         return X, logdet
+
+    def _step_polynomial(self, pa, pb, K0, bal):
+        """:func:`phsdesign.plant.magnus.step_polynomial`, kept for the calls that
+        follow (a search evaluates the same segments many times): per piece, segment
+        count, damping scale and balancing."""
+        key = (pa, pb, int(K0), self.alpha, bal.tobytes())
+        if key not in self._steps:
+            if len(self._steps) >= _STEP_CACHE:
+                self._steps.pop(next(iter(self._steps)))
+            self._steps[key] = M4.step_polynomial(self, pa, pb, K0, bal)
+        return self._steps[key]
 
     def _start(self, s, d) -> np.ndarray:
         """The first basis in the balanced coordinates e~ = D^-1 e: D^-1 X_0(s) W with
@@ -559,7 +577,9 @@ class ExactPlant:
             for _ in range(2):
                 y2 = y2 - q1 * np.einsum("ki,ki->k", q1.conj(), y2)[:, None]
             r2 = np.sqrt((y2.real ** 2 + y2.imag ** 2).sum(axis=-1))
-            Q = np.stack([q1, y2 / r2[:, None]], axis=-1)
+            Q = np.empty_like(Y)
+            Q[..., 0] = q1
+            Q[..., 1] = y2 / r2[:, None]
             return Q, logdet + np.log(r1) + np.log(r2)
         # more columns (the general path's 2n x n graph, n >= 3 pairs): the same,
         # column by column (LAPACK's QR of a stack loops over its matrices: 20 times
@@ -627,19 +647,36 @@ class ExactPlant:
             return self._transfer_at(s), np.zeros(s.size)
         # each frequency with the segments it needs (rounded up to a power of 2 times
         # the least): low frequencies do not pay for the highest one's steps
+        G = np.zeros((s.size, self.m, self.m), complex)
+        est = np.zeros(s.size)
+        for idx, K in self._segment_groups(s):
+            G[idx], est[idx] = self._transfer_richardson(s[idx], K, rtol, max_segments)
+        return G, est
+
+    def transfer_product(self, s) -> np.ndarray:
+        """G(s) of one Magnus product, each point at its own base segments (as the
+        first level of :meth:`transfer`), without the Richardson step and its error
+        estimate: for identities that every product keeps exactly, such as
+        G + G^H = 0 on the imaginary axis of a lossless plant (its Magnus exponentials
+        stay in the plant's group at any step)."""
+        s = np.atleast_1d(np.asarray(s, complex))
+        if self.constant:
+            return self._transfer_at(s)
+        G = np.zeros((s.size, self.m, self.m), complex)
+        for idx, K in self._segment_groups(s):
+            G[idx] = self._transfer_at(s[idx], K)
+        return G
+
+    def _segment_groups(self, s):
+        """(indices, K) per group of points with the same base segments, rounded up to
+        a power of 2 times the least (:meth:`transfer`)."""
         K_each = self.segments_each(s)
         level = np.ceil(np.log2(np.maximum(K_each, 1) / self.segments)).clip(0)
         groups = np.unique(level)
-        if groups.size > 1:
-            G = np.zeros((s.size, self.m, self.m), complex)
-            est = np.zeros(s.size)
-            for lv in groups:
-                idx = np.flatnonzero(level == lv)
-                G[idx], est[idx] = self._transfer_richardson(
-                    s[idx], int(min(self.segments * 2**int(lv), MAX_SEGMENTS)), rtol,
-                    max_segments)
-            return G, est
-        return self._transfer_richardson(s, int(K_each.max()), rtol, max_segments)
+        if groups.size == 1:
+            return [(np.arange(s.size), int(K_each.max()))]
+        return [(np.flatnonzero(level == lv),
+                 int(min(self.segments * 2 ** int(lv), MAX_SEGMENTS))) for lv in groups]
 
     def _transfer_richardson(self, s, K: int, rtol: float, max_segments: int):
         """:meth:`transfer` at the points ``s``, starting from K segments."""
