@@ -3,7 +3,9 @@
 - ``design beam.yaml (process)``: the whole ``phsdesign design configs/beam.yaml``
   process, plot included; target 2 s; its ratio to the bare imports of numpy,
   scipy.linalg, matplotlib, yaml and typer (issue 22: at most 1.6x; the ratio column is
-  their median over this one's).
+  their median over this one's). The figure's matplotlib import runs in a forked child
+  on the other core while the design is computed (phsdesign/plots/worker.py); what is
+  left of it is the drawing after the design (0.05-0.1 s).
 - ``design compute n_c=80``: discretize + LQR + Assump:Rc + Riccati (+ cross-check) +
   controller, in process; target 0.2 s. Baseline: the bare solver calls
   (control.lqr + scipy solve_continuous_are on the dual equation), no checks.
@@ -13,8 +15,8 @@
   column must be >= 1.
 - ``design n_c=320 R_c auto``: the same with the search for alpha (one ordered Schur
   form of H_M per trial alpha; no target).
-- ``design beam.yaml --no-plot (process)``: the process without the figure (whose
-  matplotlib import and render cost about as much as the bare imports).
+- ``design beam.yaml --no-plot (process)``: the process without the figure (the
+  floor of the one above: the difference is the drawing that waits for the design).
 """
 
 import os

@@ -106,11 +106,22 @@ def save_mat(path, arrays: dict) -> Path:
     return atomic_write_bytes(path, buf.getvalue())
 
 
+#: zlib level of the PNG files: 1 encodes a figure in 2/3 of the time of Pillow's
+#: default 6 (21 ms against 29 ms for eigenvalues.png) for a file 10 % larger
+PNG_COMPRESS_LEVEL = 1
+
+
+def render_png(fig, dpi: int = 130) -> bytes:
+    """A matplotlib Figure drawn (Agg) and encoded as PNG, in memory."""
+    buf = _io.BytesIO()
+    fig.savefig(buf, format="png", dpi=dpi,
+                pil_kwargs={"compress_level": PNG_COMPRESS_LEVEL})
+    return buf.getvalue()
+
+
 def save_figure(fig, path, dpi: int = 130) -> Path:
     """Render a matplotlib Figure to PNG in memory, then write atomically."""
-    buf = _io.BytesIO()
-    fig.savefig(buf, format="png", dpi=dpi)
-    return atomic_write_bytes(path, buf.getvalue())
+    return atomic_write_bytes(path, render_png(fig, dpi))
 
 
 def save_config_beside(out, cfg: dict, stem: str | None = None) -> Path:
@@ -214,8 +225,8 @@ def default_design_dir(cfg: dict) -> Path:
 
 
 def write_design(d, out=None, mat: bool = False, plot: bool = True,
-                 update_latest: bool = True, transaction: FolderTransaction | None = None
-                 ) -> dict:
+                 update_latest: bool = True, transaction: FolderTransaction | None = None,
+                 figures=None) -> dict:
     """Write the design contract into ``out`` as one unit (:class:`FolderTransaction`)
     and return {kind: path}.
 
@@ -223,17 +234,22 @@ def write_design(d, out=None, mat: bool = False, plot: bool = True,
     working folder), the design that ``verify`` and ``simulate`` use without DESIGN.
     ``transaction``: an open transaction on ``out`` (the CLI opens it before the design
     work, so that a bad output folder fails first); the files go into its staging folder
-    and are published when it closes.
+    and are published when it closes. ``figures``: a
+    :class:`~phsdesign.plots.worker.FigureWorker` started before the design work (the
+    CLI's: its child has imported matplotlib meanwhile), which draws eigenvalues.png
+    while the other files are written; without it, or if it fails, the figure is
+    drawn here.
     """
     out = Path(out) if out is not None else default_design_dir(d.config)
     if transaction is None:
         with FolderTransaction(out) as tx:
             files = write_design(d, out, mat=mat, plot=plot, update_latest=False,
-                                 transaction=tx)
+                                 transaction=tx, figures=figures)
         if update_latest:
             record_latest(out)
         return files
-    files = transaction.final(_write_design_files(d, transaction.stage, mat, plot))
+    files = transaction.final(_write_design_files(d, transaction.stage, mat, plot,
+                                                  figures))
     if update_latest:  # once the folder is published, not before
         transaction.after.append(lambda: record_latest(out))
     return files
@@ -246,11 +262,13 @@ def record_latest(out):
         pass  # a read-only working folder, or a pointer that is a directory
 
 
-def _write_design_files(d, out: Path, mat: bool, plot: bool) -> dict:
-    import time
-
+def _write_design_files(d, out: Path, mat: bool, plot: bool, figures=None) -> dict:
     from .spec.config import config_hash
 
+    if plot and figures is not None:  # first: the child draws while the files are written
+        from .plots.design import design_panel
+
+        figures.submit("design_figure", *design_panel(d))
     files = {}
     files["config"] = save_config(out / "config.yaml", d.config)
     arrays = d.arrays()
@@ -263,19 +281,31 @@ def _write_design_files(d, out: Path, mat: bool, plot: bool) -> dict:
         files["mat"] = save_mat(out / "design.mat", arrays)
         files["controller_mat"] = save_mat(out / "controller.mat", mat_arrays(ctrl))
     timings = dict(d.timings)
-    if plot:
-        from . import plots
-
-        t0 = time.perf_counter()
-        fig = plots.design_eigenvalues(d)
-        files["png"] = save_figure(fig, out / "eigenvalues.png")
-        timings["plot"] = time.perf_counter() - t0
     summary = d.summary()
-    summary["timings_s"] = timings
+    summary["timings_s"] = timings  # the figure's time added below
     summary["config_hash"] = config_hash(d.config)
     summary["versions"] = package_versions()
+    if plot:  # last: the worker's child has had the most time to draw it
+        files["png"], timings["plot"] = _save_design_figure(d, out / "eigenvalues.png",
+                                                            figures)
     files["json"] = save_json(out / "design.json", summary)
     return files
+
+
+def _save_design_figure(d, path: Path, figures=None) -> tuple[Path, float]:
+    """eigenvalues.png of design ``d``: the PNG the worker ``figures`` drew, or (no
+    worker, or it failed) drawn here. Returns (path, seconds the drawing took)."""
+    import time
+
+    got = figures.result() if figures is not None else None
+    if got is not None:
+        png, seconds = got
+        return atomic_write_bytes(path, png), seconds
+    from . import plots
+
+    t0 = time.perf_counter()
+    path = save_figure(plots.design_eigenvalues(d), path)
+    return path, time.perf_counter() - t0
 
 
 MAX_POINTER_BYTES = 4096

@@ -78,18 +78,25 @@ def design(
     The output folder is written as one unit: a re-design replaces it whole (with the
     results of the old design in it), and an interrupted one leaves it as it was.
     """
-    from .. import files as io
-    from .. import limits
-    from ..plant.fidelity import validity_text
-    from ..synthesis.pipeline import design as run_design
+    from .. import files as io  # before the fork: the child needs it too
+    from ..plots.worker import FigureWorker
 
     t0 = time.perf_counter()
-    cfg = _load(config, set_)
-    limits.check(limits.design(cfg["plant"]["n_c"]), "plant.n_c", force)
-    outdir = Path(out) if out else io.default_design_dir(cfg)
-    with io.FolderTransaction(outdir, "--out" if out else "name") as tx:
-        d = run_design(cfg)
-        files = io.write_design(d, outdir, mat=mat, plot=not no_plot, transaction=tx)
+    # first, before the imports below and before any lock: its child imports
+    # matplotlib on the other core meanwhile, then draws eigenvalues.png
+    with FigureWorker(enabled=not no_plot) as figures:
+        from .. import limits
+        from ..synthesis.pipeline import design as run_design
+
+        cfg = _load(config, set_)
+        limits.check(limits.design(cfg["plant"]["n_c"]), "plant.n_c", force)
+        outdir = Path(out) if out else io.default_design_dir(cfg)
+        with io.FolderTransaction(outdir, "--out" if out else "name") as tx:
+            d = run_design(cfg)
+            files = io.write_design(d, outdir, mat=mat, plot=not no_plot, transaction=tx,
+                                    figures=figures)
+    from ..plant.fidelity import validity_text
+
     s = d.summary()
     r = s["riccati"]
     sa = s["spectral_abscissa"]

@@ -3,43 +3,49 @@
 This package is the only place that imports matplotlib. Every function takes result
 objects and returns a :class:`matplotlib.figure.Figure`; :mod:`phsdesign.files`
 saves it.
+
+The names below are imported on first use (``plots.design_eigenvalues`` imports
+:mod:`.design` and matplotlib, not the figures of the other commands), and
+:mod:`.worker` imports no matplotlib at all: the figure worker's parent uses it while
+its child does the importing.
 """
 
-from .common import eigenvalue_axes, eigenvalue_panels
-from .design import design_eigenvalues
-from .digital import digital_figure
-from .exact import exact_figures
-from .fidelity import fidelity_figure
-from .reduce import reduce_figure, reduce_sweep_figure
-from .robust import robust_figure
-from .simulate import (
-    approximation_error,
-    deformation,
-    energies,
-    error_norm,
-    observer_error,
-    tip_displacement,
-)
-from .sweep import sweep_heatmap
-from .verify import abscissa_sweep, verify_eigenvalues
+from __future__ import annotations
 
-__all__ = [
-    "abscissa_sweep",
-    "approximation_error",
-    "deformation",
-    "design_eigenvalues",
-    "digital_figure",
-    "eigenvalue_axes",
-    "eigenvalue_panels",
-    "energies",
-    "error_norm",
-    "exact_figures",
-    "fidelity_figure",
-    "observer_error",
-    "reduce_figure",
-    "reduce_sweep_figure",
-    "robust_figure",
-    "sweep_heatmap",
-    "tip_displacement",
-    "verify_eigenvalues",
-]
+import importlib
+
+#: {name: module of this package that defines it}
+_NAMES = {
+    "abscissa_sweep": "verify",
+    "approximation_error": "simulate",
+    "deformation": "simulate",
+    "design_eigenvalues": "design",
+    "design_figure": "design",
+    "digital_figure": "digital",
+    "eigenvalue_axes": "common",
+    "eigenvalue_panels": "common",
+    "energies": "simulate",
+    "error_norm": "simulate",
+    "exact_figures": "exact",
+    "fidelity_figure": "fidelity",
+    "observer_error": "simulate",
+    "reduce_figure": "reduce",
+    "reduce_sweep_figure": "reduce",
+    "robust_figure": "robust",
+    "sweep_heatmap": "sweep",
+    "tip_displacement": "simulate",
+    "verify_eigenvalues": "verify",
+}
+
+__all__ = sorted(_NAMES)
+
+
+def __getattr__(name):
+    if name in _NAMES:
+        importlib.import_module(".common", __name__)  # the Agg backend, before any figure
+        return getattr(importlib.import_module(f".{_NAMES[name]}", __name__), name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
+def __dir__():
+    return sorted(set(globals()) | set(_NAMES))

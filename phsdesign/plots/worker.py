@@ -1,0 +1,245 @@
+"""A figure drawn in a forked child process while the caller computes what it shows.
+
+Importing matplotlib's figure machinery and the Agg backend costs a design about as
+much as its computation (0.15-0.3 s), on one core. :class:`FigureWorker` forks a
+child that does that importing on the other core while the parent computes; the
+parent then sends the data of one figure (:meth:`FigureWorker.submit`), the child
+draws it into PNG bytes and sends them back (:meth:`FigureWorker.result`), and the
+parent writes the file itself (atomically, into its own staging folder, listed among
+its writes). This module imports no matplotlib: only the child does.
+
+The child
+
+- is forked before the caller takes any lock (the command forks it first), and
+  closes every inherited file descriptor but its two pipes (its stdin, stdout and
+  stderr become /dev/null): it holds no copy of a lock, and no reader of the parent's
+  output waits for it;
+- ignores SIGINT (a terminal's Ctrl-C reaches the whole process group: the parent
+  alone decides) and dies with the parent (Linux: ``prctl(PR_SET_PDEATHSIG)``;
+  elsewhere it ends at the end of file on its request pipe, when the parent is gone);
+- always leaves by ``os._exit``: none of the parent's atexit handlers runs and none of
+  its stdio buffers is flushed a second time.
+
+Whatever goes wrong in the child (a failed fork, an exception, a killed child, no
+answer within :attr:`FigureWorker.timeout`), :meth:`~FigureWorker.result` returns
+None and the caller draws the figure in its own process, as without a worker (which
+raises the error the figure has, if any).
+Leaving the ``with`` block kills a child still running and reaps it. Where there is no
+fork (Windows) or fork is unsafe (macOS system libraries), no child is started.
+"""
+
+from __future__ import annotations
+
+import os
+import pickle
+import signal
+import sys
+import time
+
+_PR_SET_PDEATHSIG = 1  # <linux/prctl.h>
+#: Where a worker may fork: not on macOS (its system frameworks do not survive a fork
+#: of a process that used them), nowhere without os.fork.
+CAN_FORK = hasattr(os, "fork") and sys.platform != "darwin"
+
+
+class FigureWorker:
+    """``with FigureWorker() as w:`` a child importing matplotlib from the start of the
+    block; ``w.submit(name, *args)`` has it draw ``phsdesign.plots.<name>(*args)``;
+    ``w.result()`` is ``(png bytes, seconds the drawing took)`` or None (module
+    docstring). ``enabled=False`` (no figure wanted) starts no child."""
+
+    #: Seconds the parent waits for the figure before it kills the child and draws
+    #: it itself (the child takes 0.1-0.5 s; more means it hangs).
+    timeout = 60.0
+
+    def __init__(self, enabled: bool = True, dpi: int = 130):
+        self.enabled, self.dpi = enabled and CAN_FORK, dpi
+        self.pid: int | None = None
+        self._req: int | None = None
+        self._resp: int | None = None
+        self._submitted = False
+
+    def __enter__(self):
+        if self.enabled:
+            self._start()
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+        return False
+
+    def _start(self):
+        import warnings
+
+        req_r, req_w = os.pipe()
+        resp_r, resp_w = os.pipe()
+        parent = os.getpid()
+        # no KeyboardInterrupt between the fork and the bookkeeping (an unrecorded
+        # child would wait for a request until the parent's exit)
+        signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
+        try:
+            try:
+                with warnings.catch_warnings():
+                    # Python 3.12+ warns about forking a process that has threads
+                    # (here OpenBLAS's idle pool, which its at-fork handler shuts
+                    # down): the child runs only this module's code, in one thread,
+                    # and leaves by os._exit
+                    warnings.simplefilter("ignore", DeprecationWarning)
+                    pid = os.fork()
+            except OSError:  # no memory or no process slot: draw in-process
+                for fd in (req_r, req_w, resp_r, resp_w):
+                    os.close(fd)
+                return
+            if pid == 0:  # the child: never returns
+                _child(req_r, resp_w, parent, self.dpi)
+            os.close(req_r)
+            os.close(resp_w)
+            self.pid, self._req, self._resp = pid, req_w, resp_r
+        finally:
+            signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})
+
+    def submit(self, name: str, *args) -> bool:
+        """Have the child draw ``phsdesign.plots.<name>(*args)`` (picklable ``args``,
+        a few kB: the pipe takes them without waiting for the child). Returns whether
+        the child took the request."""
+        if self.pid is None or self._submitted:
+            return False
+        self._submitted = True
+        try:
+            _write_all(self._req, pickle.dumps((name, args), pickle.HIGHEST_PROTOCOL))
+            return True
+        except OSError:  # the child is gone (BrokenPipeError)
+            return False
+        finally:
+            os.close(self._req)  # the end of the request
+            self._req = None
+
+    def result(self) -> tuple[bytes, float] | None:
+        """The PNG of the submitted figure and the seconds it took to draw, once the
+        child has sent it; None when the child failed (the caller draws it)."""
+        if self.pid is None or not self._submitted or self._resp is None:
+            return None
+        try:
+            data = _read_all(self._resp, deadline=time.monotonic() + self.timeout)
+        finally:
+            os.close(self._resp)
+            self._resp = None
+        self._reap(kill=data is None)
+        if data is None:  # a hung child: killed, and the figure drawn in-process
+            return None
+        try:
+            status, png, seconds = pickle.loads(data)
+        except Exception:  # killed mid-message, or nothing sent
+            return None
+        return (png, seconds) if status == "ok" else None
+
+    def close(self):
+        """Kill the child if it still runs, reap it, close the pipes."""
+        for name in ("_req", "_resp"):
+            fd = getattr(self, name)
+            if fd is not None:
+                os.close(fd)
+                setattr(self, name, None)
+        self._reap(kill=True)
+
+    def _reap(self, kill: bool):
+        if self.pid is None:
+            return
+        if kill:
+            try:
+                os.kill(self.pid, signal.SIGKILL)
+            except ProcessLookupError:
+                pass
+        try:
+            os.waitpid(self.pid, 0)
+        except ChildProcessError:  # reaped already (SIGCHLD ignored)
+            pass
+        self.pid = None  # only now: interrupted before, close() kills it
+
+
+def _child(req: int, resp: int, parent: int, dpi: int):
+    """The child's whole life (module docstring): imports, one figure, os._exit."""
+    code = 1
+    try:
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
+        signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})
+        signal.signal(signal.SIGTERM, signal.SIG_DFL)
+        _die_with_parent(parent)
+        null = os.open(os.devnull, os.O_RDWR)
+        for fd in (0, 1, 2):
+            os.dup2(null, fd)
+        _close_inherited(keep={0, 1, 2, req, resp})
+        from matplotlib.backends import backend_agg  # noqa: F401 (what savefig draws with)
+
+        from .. import files, plots
+        from . import common  # noqa: F401 (matplotlib's figure machinery, the Agg backend)
+
+        data = _read_all(req)
+        os.close(req)
+        if data:
+            name, args = pickle.loads(data)
+            t0 = time.perf_counter()
+            try:
+                png = files.render_png(getattr(plots, name)(*args), dpi=dpi)
+                msg = ("ok", png, time.perf_counter() - t0)
+            except Exception as exc:  # the parent draws it and sees it
+                msg = ("error", f"{type(exc).__name__}: {exc}", 0.0)
+            _write_all(resp, pickle.dumps(msg, pickle.HIGHEST_PROTOCOL))
+        code = 0
+    except BaseException:  # nothing may reach the parent's frames
+        pass
+    finally:
+        os._exit(code)
+
+
+def _die_with_parent(parent: int):
+    if sys.platform.startswith("linux"):
+        try:
+            import ctypes
+
+            libc = ctypes.CDLL(None, use_errno=True)
+            libc.prctl(ctypes.c_int(_PR_SET_PDEATHSIG), ctypes.c_ulong(signal.SIGKILL),
+                       ctypes.c_ulong(0), ctypes.c_ulong(0), ctypes.c_ulong(0))
+        except (OSError, AttributeError):  # then the end of file on the request pipe
+            pass
+    if os.getppid() != parent:  # the parent died before prctl took effect
+        os._exit(1)
+
+
+def _close_inherited(keep: set):
+    """Close every file descriptor but ``keep`` (a lock's among them, in a library
+    caller that holds one)."""
+    try:
+        fds = [int(f) for f in os.listdir("/proc/self/fd")]  # the listing's own fd too
+    except OSError:
+        fds = range(1024)  # without /proc: the usual limit (closerange up to a
+        # SC_OPEN_MAX of 1e6 would take longer than the figure)
+    for fd in fds:
+        if fd not in keep:
+            try:
+                os.close(fd)
+            except OSError:
+                pass
+
+
+def _write_all(fd: int, data: bytes):
+    view = memoryview(data)
+    while view:
+        view = view[os.write(fd, view):]
+
+
+def _read_all(fd: int, deadline: float | None = None) -> bytes | None:
+    """Everything until the end of file; None if ``deadline`` (time.monotonic())
+    passes first."""
+    import select
+
+    chunks = []
+    while True:
+        if deadline is not None:
+            left = deadline - time.monotonic()
+            if left <= 0 or not select.select([fd], [], [], left)[0]:
+                return None
+        chunk = os.read(fd, 1 << 16)
+        if not chunk:
+            return b"".join(chunks)
+        chunks.append(chunk)
