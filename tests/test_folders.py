@@ -327,6 +327,7 @@ def test_sigint_at_random_moments_of_design(tmp_path, refs, start):
     assert tally["during the design"] >= 3, tally
 
 
+@pytest.mark.slow  # 19 s; the SIGINT variant above stays in the fast suite
 def test_sigkill_at_random_moments_of_design(tmp_path, refs, start):
     tally = _kill_trials(tmp_path, refs, start, signal.SIGKILL, trials=7, seed=1, at_event=2)
     print("SIGKILL", dict(tally))
@@ -400,6 +401,7 @@ def test_two_designs_started_together_leave_one_design(tmp_path, refs, start):
     assert tally["one refused"] >= 1, tally
 
 
+@pytest.mark.slow  # 20 s; test_hardening's replaced-folder case stays in the fast suite
 def test_verify_racing_a_redesign_never_writes_beside_the_new_design(tmp_path, refs, start):
     """A verify of the old design and a re-design of its folder, each held (SIGSTOP) at
     the point where the other must run: the result goes into the old folder before the

@@ -103,10 +103,16 @@ def design(
     say(f"{cfg['name']}: n_c = {s['n_c']}, inputs = {s['n_inputs']}, "
         f"R_c = {d.alpha:.4g} I ({s['R_c_mode']})")
     if s["R_c_mode"] == "auto":
-        say(f"  R_c auto: Assump:Rc holds for alpha <= {s['admissible_alpha_certified']:.4g} "
-            f"(certified) and fails at {s['admissible_alpha_below']:.4g}; chosen "
-            f"{s['R_c_auto_safety']:g} x {s['admissible_alpha_certified']:.4g} = "
-            f"{d.alpha:.4g}")
+        search = s.get("R_c_auto_search") or {}
+        rc_lo, rc_hi = search.get("rc_edge") or [None, None]
+        binding = ("Q_c > 0 fails" if rc_hi is not None and s["admissible_alpha_below"] < rc_hi
+                   else "Assump:Rc fails")
+        say(f"  R_c auto: admissible (Assump:Rc and Q_c > 0) for alpha <= "
+            f"{s['admissible_alpha_certified']:.4g} (certified), not at "
+            f"{s['admissible_alpha_below']:.4g} ({binding}"
+            + (f"; Assump:Rc alone holds up to {rc_lo:.4g}" if binding.startswith("Q_c")
+               else "") + f"); chosen {s['R_c_auto_safety']:g} x "
+            f"{s['admissible_alpha_certified']:.4g} = {d.alpha:.4g}")
     disc, val = s["discretization"], s["model_validity"]
     say(f"design model ({disc['method']}" + (f" p = {disc['degree']}" if "degree" in disc
                                              else "") + f", {disc['coordinates']}): G "
