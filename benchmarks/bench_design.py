@@ -13,8 +13,9 @@
   time of ``scipy minimum n_c=320`` (the method's bare arithmetic on the same matrices:
   scipy's CARE for the LQR and one ordered Schur form of H_M, no check): the ratio
   column must be >= 1.
-- ``design n_c=320 R_c auto``: the same with the search for alpha (one ordered Schur
-  form of H_M per trial alpha; no target).
+- ``design n_c=320 R_c auto``: the same with the search for alpha
+  (:mod:`phsdesign.synthesis.admissible`: one or two ordered Schur forms of H_M and a
+  Newton continuation of Q_c; no target).
 - ``design beam.yaml --no-plot (process)``: the process without the figure (the
   floor of the one above: the difference is the drawing that waits for the design).
 """
