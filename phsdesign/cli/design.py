@@ -86,13 +86,15 @@ def design(
     # matplotlib on the other core meanwhile, then draws eigenvalues.png
     with FigureWorker(enabled=not no_plot) as figures:
         from .. import limits
+        from ..plots.design import loop_panel
         from ..synthesis.pipeline import design as run_design
 
         cfg = _load(config, set_)
         limits.check(limits.design(cfg["plant"]["n_c"]), "plant.n_c", force)
         outdir = Path(out) if out else io.default_design_dir(cfg)
         with io.FolderTransaction(outdir, "--out" if out else "name") as tx:
-            d = run_design(cfg)
+            d = run_design(cfg, on_loop=(lambda *loop: figures.submit(
+                "design_figure", *loop_panel(*loop))) if not no_plot else None)
             files = io.write_design(d, outdir, mat=mat, plot=not no_plot, transaction=tx,
                                     figures=figures)
     from ..plant.fidelity import validity_text

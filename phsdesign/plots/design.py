@@ -23,10 +23,15 @@ def design_panel(d) -> tuple[str, dict]:
         A, B, C = P.A, P.B, P.C
         sets = {"A": np.linalg.eigvals(A), "A_BK": np.linalg.eigvals(A - B @ d.K),
                 "A_LC": np.linalg.eigvals(A - d.L @ C)}
-    sa = d.diagnostics["spectral_abscissa"]
-    title = (f"{d.config['name']}: n_c = {P.n}, R_c = {d.alpha:g} I\n"
-             f"max Re: A-BK {sa['A_BK']:.3g}, A-LC {sa['A_LC']:.3g}")
-    return title, sets
+    return loop_panel(d.config, P, d.alpha, sets, d.diagnostics["spectral_abscissa"])
+
+
+def loop_panel(cfg, P, alpha, sets, abscissae) -> tuple[str, dict]:
+    """:func:`design_panel` from the parts the pipeline hands its ``on_loop`` hook
+    (:func:`phsdesign.synthesis.pipeline.design`)."""
+    title = (f"{cfg['name']}: n_c = {P.n}, R_c = {alpha:g} I\n"
+             f"max Re: A-BK {abscissae['A_BK']:.3g}, A-LC {abscissae['A_LC']:.3g}")
+    return title, dict(sets)
 
 
 def design_figure(title: str, sets: dict) -> Figure:

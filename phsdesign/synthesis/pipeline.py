@@ -166,8 +166,14 @@ def state_feedback(cfg, P: PHSystem) -> np.ndarray:
     return lqr_gain(P.A, P.B, Q, R, N)
 
 
-def design(cfg, n_c: int | None = None, plant: PHSystem | None = None) -> Design:
+def design(cfg, n_c: int | None = None, plant: PHSystem | None = None,
+           on_loop=None) -> Design:
     """Run the design pipeline on a resolved config (or a path to a YAML file).
+
+    ``on_loop(cfg, plant, alpha, eigenvalues, abscissae)`` is called once the design
+    loop is known (the eigenvalues of A, A - BK and A - LC, and the spectral abscissae
+    of the last two), before the comparison with the PDE: the CLI hands the figure's
+    data to its drawing process there.
 
     Raises
     ------
@@ -181,10 +187,10 @@ def design(cfg, n_c: int | None = None, plant: PHSystem | None = None) -> Design
     if not isinstance(cfg, dict):
         cfg = config_mod.load_config(cfg)
     with blas_threads(2 * (cfg["plant"]["n_c"] if n_c is None else n_c)):
-        return _design(cfg, n_c, plant)
+        return _design(cfg, n_c, plant, on_loop)
 
 
-def _design(cfg, n_c, plant) -> Design:
+def _design(cfg, n_c, plant, on_loop=None) -> Design:
     t = {}
     t0 = time.perf_counter()
     P = plant if plant is not None else config_mod.build_plant(cfg, n_c)
@@ -279,10 +285,6 @@ def _design(cfg, n_c, plant) -> Design:
     t["riccati"] = time.perf_counter() - t0
 
     t0 = time.perf_counter()
-    validity = design_validity_or_reason(P, eigenfrequencies(P, eigenvalues=ev_A))
-    t["model_validity"] = time.perf_counter() - t0
-
-    t0 = time.perf_counter()
     ctrl = spr_ph_form(A, B, C, K, ric.Qc)
     match = matching_errors(ctrl, A, B, C, K, Rc)
     kyp = kyp_certificate(ctrl)
@@ -298,6 +300,13 @@ def _design(cfg, n_c, plant) -> Design:
         raise AssumptionError(f"recovered R_c is not positive definite (min eig "
                               f"{match['Rc_min_eig']:.3e})")
     t["controller"] = time.perf_counter() - t0
+    if on_loop is not None:  # the design loop is known: e.g. its figure can be drawn
+        on_loop(cfg, P, alpha, {"A": ev_A, "A_BK": ev_K, "A_LC": ev_L},
+                {"A_BK": abs_AK, "A_LC": abs_AL})
+
+    t0 = time.perf_counter()
+    validity = design_validity_or_reason(P, eigenfrequencies(P, eigenvalues=ev_A))
+    t["model_validity"] = time.perf_counter() - t0
     validity = _acting_band(validity, ev_K, ev_L)
     noise = abscissa_noise_floors({"A": A, "A_BK": A_K, "A_LC": A_L})
 
