@@ -350,3 +350,25 @@ def test_rc_auto_says_the_bound_and_the_choice(tmp_path):
     assert f"{s['admissible_alpha_below']:.4g}" in line and f"{s['alpha']:.4g}" in line
     assert s["admissible_alpha_certified"] <= s["admissible_alpha_below"]
     assert s["alpha"] == pytest.approx(s["R_c_auto_safety"] * s["admissible_alpha_certified"])
+
+
+def test_on_loop_hook_gets_the_design_loop_the_figure_shows():
+    """pipeline.design's on_loop hook (the CLI sends the figure's data from it) is called
+    once, with the eigenvalues and abscissae the finished design holds, and the panel
+    built from them is the one built from the design."""
+    from phsdesign.plots.design import design_panel, loop_panel
+    from phsdesign.synthesis.pipeline import design
+
+    cfg = phsdesign.load_config(ROOT / "configs" / "beam.yaml")
+    calls = []
+    d = design(cfg, on_loop=lambda *loop: calls.append(loop))
+    assert len(calls) == 1
+    _, P, alpha, sets, sa = calls[0]
+    assert P is d.plant and alpha == d.alpha
+    for k in ("A", "A_BK", "A_LC"):
+        assert np.array_equal(sets[k], d.eigenvalues[k])
+        if k != "A":
+            assert sa[k] == d.diagnostics["spectral_abscissa"][k]
+    t1, s1 = loop_panel(*calls[0])
+    t2, s2 = design_panel(d)
+    assert t1 == t2 and all(np.array_equal(s1[k], s2[k]) for k in s2)
