@@ -162,3 +162,32 @@ def test_design_auto_records_the_search():
     assert search["method"].startswith("level set")
     assert s["admissible_alpha_certified"] <= search["rc_edge"][0]
     assert d.alpha == pytest.approx(s["R_c_auto_safety"] * s["admissible_alpha_certified"])
+
+
+def test_definiteness_function_is_concave_not_monotone():
+    """The module docstring's claims on f(alpha) = lambda_min(alpha Q_c(alpha)), checked
+    with the ordered Schur route's Q_c on fresh decompositions and scipy's Lyapunov
+    solver: alpha Q_c -> Pi_0^-1 as alpha -> 0; f is not monotone (it rises by more than
+    10 % before it falls to its root), but concave on a uniform grid, and
+    lambda_min(Q_c) is nonincreasing; the search brackets the root (fresh full tests)."""
+    import scipy.linalg as sla
+
+    A_K, C_K = _problem(7)
+    n = A_K.shape[0]
+
+    def f_and_q(a):
+        Q = hamiltonian_schur(A_K, a * np.eye(n), C_K).solution()
+        return np.linalg.eigvalsh(a * Q)[0], np.linalg.eigvalsh(Q)[0], a * Q
+
+    Pi0 = sla.solve_continuous_lyapunov(A_K, -2.0 * np.eye(n))
+    ref = np.linalg.inv(Pi0)
+    assert np.linalg.norm(f_and_q(1e-7)[2] - ref) < 1e-4 * np.linalg.norm(ref)
+    b = ad.admissible_alpha(A_K, C_K)
+    assert b.hi < b.rc_lo and b.method == "level set + Newton continuation"
+    assert ad.admissible(A_K, C_K, b.lo) and not ad.admissible(A_K, C_K, b.hi)
+    grid = np.linspace(0.0, b.lo, 41)[1:]
+    vals = np.array([f_and_q(a)[:2] for a in grid])
+    f, qmin = vals[:, 0], vals[:, 1]
+    assert f.max() > 1.1 * f[0] and f[-1] < f[0]  # up, then down: not monotone
+    assert np.all(np.diff(f, 2) < 1e-9 * f.max())  # concave
+    assert np.all(np.diff(qmin) < 0)

@@ -287,3 +287,76 @@ def test_a_hung_child_is_killed_and_the_figure_drawn_in_process(small, tmp_path,
     np.testing.assert_array_equal(np.asarray(_png((tmp_path / "d" / "eigenvalues.png")
                                                   .read_bytes())),
                                   np.asarray(_png(_in_process(small))))
+
+
+@linux
+@needs_fork
+def test_ctrl_c_during_the_fork_leaves_no_child(monkeypatch):
+    """A Ctrl-C that arrives while the worker forks is held (SIGINT blocked) and raised
+    once the child is recorded, out of ``__enter__``: the ``with`` block never runs its
+    ``__exit__``, so the worker itself must kill and reap the child it started."""
+    real_fork = os.fork
+    pids = []
+
+    def fork_with_ctrl_c():
+        # a Ctrl-C in the middle of the fork (to this thread: SIGINT is blocked in
+        # it, so the signal is pending until the worker unblocks it)
+        signal.raise_signal(signal.SIGINT)
+        pid = real_fork()
+        if pid:
+            pids.append(pid)
+        return pid
+
+    monkeypatch.setattr(os, "fork", fork_with_ctrl_c)
+    old = signal.signal(signal.SIGINT, signal.default_int_handler)
+    try:
+        with pytest.raises(KeyboardInterrupt):
+            with worker.FigureWorker():
+                pytest.fail("the block ran")
+    finally:
+        signal.signal(signal.SIGINT, old)
+        monkeypatch.setattr(os, "fork", real_fork)
+        leftover = [p for p in pids if p in _children(os.getpid())]
+        for p in leftover:
+            os.kill(p, signal.SIGKILL)
+            os.waitpid(p, 0)
+    assert len(pids) == 1
+    assert not leftover  # the child was not left running
+    with pytest.raises(ChildProcessError):  # and it was reaped
+        os.waitpid(pids[0], os.WNOHANG)
+
+
+@needs_fork
+def test_a_child_that_reads_no_request_does_not_hang_submit(monkeypatch):
+    """A request larger than the pipe holds (the design's figure beyond n_c ~ 1365)
+    waits for the child to read it: a child hung before it reads is killed after
+    ``timeout`` and submit says it was not taken, so the caller draws the figure
+    itself; without a deadline on the write, submit would wait forever."""
+    import threading
+
+    parent = os.getpid()
+    real = worker._close_inherited
+
+    def hangs(keep):
+        if os.getpid() != parent:
+            signal.pause()  # before the child reads its request
+        return real(keep)
+
+    monkeypatch.setattr(worker, "_close_inherited", hangs)
+    monkeypatch.setattr(worker.FigureWorker, "timeout", 1.0)  # the child never reads
+    big = {k: np.zeros(3000, complex) for k in ("A", "A_BK", "A_LC")}  # 144 kB
+    got = []
+    with worker.FigureWorker() as w:
+        pid = w.pid
+        t = threading.Thread(target=lambda: got.append(w.submit("design_figure", "t", big)),
+                             daemon=True)
+        t.start()
+        t.join(HANG_S)
+        if t.is_alive():  # unblock the write before failing
+            os.kill(pid, signal.SIGKILL)
+            t.join()
+            pytest.fail(f"submit hung on a child that reads nothing ({HANG_S} s)")
+        assert got == [False]
+        assert w.pid is None and w.result() is None
+    with pytest.raises(ChildProcessError):  # killed and reaped
+        os.waitpid(pid, os.WNOHANG)

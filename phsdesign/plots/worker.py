@@ -15,15 +15,17 @@ The child
   stderr become /dev/null): it holds no copy of a lock, and no reader of the parent's
   output waits for it;
 - ignores SIGINT (a terminal's Ctrl-C reaches the whole process group: the parent
-  alone decides) and dies with the parent (Linux: ``prctl(PR_SET_PDEATHSIG)``;
-  elsewhere it ends at the end of file on its request pipe, when the parent is gone);
+  alone decides; one that comes while the parent forks is held until the child is
+  recorded, then raised, and the child ended) and dies with the parent (Linux:
+  ``prctl(PR_SET_PDEATHSIG)``; elsewhere it ends at the end of file on its request
+  pipe, when the parent is gone);
 - always leaves by ``os._exit``: none of the parent's atexit handlers runs and none of
   its stdio buffers is flushed a second time.
 
 Whatever goes wrong in the child (a failed fork, an exception, a killed child, no
-answer within :attr:`FigureWorker.timeout`), :meth:`~FigureWorker.result` returns
-None and the caller draws the figure in its own process, as without a worker (which
-raises the error the figure has, if any).
+answer, or a request not read, within :attr:`FigureWorker.timeout`),
+:meth:`~FigureWorker.result` returns None and the caller draws the figure in its own
+process, as without a worker (which raises the error the figure has, if any).
 Leaving the ``with`` block kills a child still running and reaps it. Where there is no
 fork (Windows) or fork is unsafe (macOS system libraries), no child is started.
 """
@@ -34,6 +36,7 @@ import os
 import pickle
 import signal
 import sys
+import threading
 import time
 
 _PR_SET_PDEATHSIG = 1  # <linux/prctl.h>
@@ -61,7 +64,11 @@ class FigureWorker:
 
     def __enter__(self):
         if self.enabled:
-            self._start()
+            try:
+                self._start()
+            except BaseException:  # a Ctrl-C held during the fork, raised at its end:
+                self.close()  # no __exit__ will run, so the child is ended here
+                raise
         return self
 
     def __exit__(self, *exc):
@@ -75,8 +82,19 @@ class FigureWorker:
         resp_r, resp_w = os.pipe()
         parent = os.getpid()
         # no KeyboardInterrupt between the fork and the bookkeeping (an unrecorded
-        # child would wait for a request until the parent's exit)
-        signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
+        # child would wait for a request until the parent's exit). Blocking SIGINT in
+        # this thread is not enough where the process has other threads (OpenBLAS's
+        # pool, a library caller's): the kernel hands the signal to one of them and
+        # Python raises it here all the same. So a Ctrl-C meanwhile is also held by
+        # the handler (Python runs handlers in the main thread only) and raised once
+        # the child is recorded; __enter__ then ends the child. The mask stays for
+        # the child, which ignores SIGINT before it unblocks it.
+        held = []
+        old_handler = (signal.getsignal(signal.SIGINT)
+                       if threading.current_thread() is threading.main_thread() else None)
+        if old_handler is not None:  # None: not a Python handler, not restorable
+            signal.signal(signal.SIGINT, lambda *a: held.append(a))
+        old_mask = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
         try:
             try:
                 with warnings.catch_warnings():
@@ -89,30 +107,43 @@ class FigureWorker:
             except OSError:  # no memory or no process slot: draw in-process
                 for fd in (req_r, req_w, resp_r, resp_w):
                     os.close(fd)
-                return
-            if pid == 0:  # the child: never returns
-                _child(req_r, resp_w, parent, self.dpi)
-            os.close(req_r)
-            os.close(resp_w)
-            self.pid, self._req, self._resp = pid, req_w, resp_r
+            else:
+                if pid == 0:  # the child: never returns
+                    _child(req_r, resp_w, parent, self.dpi)
+                os.close(req_r)
+                os.close(resp_w)
+                self.pid, self._req, self._resp = pid, req_w, resp_r
         finally:
-            signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})
+            signal.pthread_sigmask(signal.SIG_SETMASK, old_mask)  # a held one runs now
+            if old_handler is not None:
+                signal.signal(signal.SIGINT, old_handler)
+        if held:  # the Ctrl-C, as the caller's handler takes it
+            if callable(old_handler):
+                old_handler(*held[0])
+            elif old_handler == signal.SIG_DFL:
+                signal.raise_signal(signal.SIGINT)
 
     def submit(self, name: str, *args) -> bool:
-        """Have the child draw ``phsdesign.plots.<name>(*args)`` (picklable ``args``,
-        a few kB: the pipe takes them without waiting for the child). Returns whether
-        the child took the request."""
+        """Have the child draw ``phsdesign.plots.<name>(*args)`` (picklable ``args``;
+        up to the pipe's 64 kB, n_c < 1365 for the design's figure, the pipe takes them
+        without waiting for the child; more waits for the child to read them, at most
+        :attr:`timeout`, after which a child that reads nothing is killed). Returns
+        whether the child took the request."""
         if self.pid is None or self._submitted:
             return False
         self._submitted = True
         try:
-            _write_all(self._req, pickle.dumps((name, args), pickle.HIGHEST_PROTOCOL))
-            return True
+            os.set_blocking(self._req, False)
+            done = _write_all(self._req, pickle.dumps((name, args), pickle.HIGHEST_PROTOCOL),
+                              deadline=time.monotonic() + self.timeout)
         except OSError:  # the child is gone (BrokenPipeError)
-            return False
+            done = False
         finally:
             os.close(self._req)  # the end of the request
             self._req = None
+        if not done:  # a child that does not read (hung, or gone): no answer will come
+            self._reap(kill=True)
+        return done
 
     def result(self) -> tuple[bytes, float] | None:
         """The PNG of the submitted figure and the seconds it took to draw, once the
@@ -222,10 +253,22 @@ def _close_inherited(keep: set):
                 pass
 
 
-def _write_all(fd: int, data: bytes):
+def _write_all(fd: int, data: bytes, deadline: float | None = None) -> bool:
+    """Write all of ``data``; False if ``deadline`` (time.monotonic()) passes first
+    (``fd`` non-blocking then, so that no write waits past it)."""
+    import select
+
     view = memoryview(data)
     while view:
-        view = view[os.write(fd, view):]
+        if deadline is not None:
+            left = deadline - time.monotonic()
+            if left <= 0 or not select.select([], [fd], [], left)[1]:
+                return False
+        try:
+            view = view[os.write(fd, view):]
+        except BlockingIOError:  # writable for select, but not for this many bytes
+            continue
+    return True
 
 
 def _read_all(fd: int, deadline: float | None = None) -> bytes | None:

@@ -34,12 +34,25 @@ attained at two frequencies about w_est, where H_M(hi) has imaginary eigenvalues
 
 **Q_c > 0 below the edge.** Should Q_c(lo) not be positive definite (the paper's beam
 at n_c = 160: Assump:Rc holds up to 0.2395 but Q_c > 0 only up to 0.226), the edge of
-definiteness is the root of f(alpha) = lambda_min(alpha Q_c(alpha)) on (0, lo): f is
-continuous there (Q_c = U21 U11^-1 exists as long as H_M has no imaginary eigenvalue),
-positive for small alpha (alpha Q_c tends to a positive definite Lyapunov solution) and
-decreasing wherever Q_c > 0 (d Q_c / d alpha = -Q_c X Q_c with X > 0 the solution of
-a Lyapunov equation of a Hurwitz matrix). A safeguarded secant (Illinois) in log alpha
-brackets it, one ordered Schur form per step.
+definiteness is the root of f(alpha) = lambda_min(alpha Q_c(alpha)) on (0, lo). f is
+continuous there (Q_c = U21 U11^-1 exists as long as H_M has no imaginary eigenvalue)
+and positive for small alpha (alpha Q_c tends to Pi_0^-1, Pi_0 > 0 the solution of
+A_K Pi_0 + Pi_0 A_K^T + 2 I = 0). Q_c itself is nonincreasing in alpha:
+d Q_c / d alpha = Y with M^T Y + Y M = -2 Q_c Q_c, M = A_K + 2 alpha Q_c anti-Hurwitz,
+so Y <= 0 (Y = -Q_c X Q_c, X > 0 the solution of a Lyapunov equation of the Hurwitz
+A_K + Q_c^-1 C_K, when Q_c is invertible); hence lambda_min(Q_c), which has the sign
+of f, changes sign once. f itself is NOT monotone (tests/test_admissible.py has a
+problem where it rises by 25 % from f(0+) before it falls to its root), but it is concave:
+with Z = 2 alpha (-Q_c), A_K^T Z + Z A_K - Z Z - 2 alpha C_K = 0 and Z is the
+anti-stabilizing solution, minus the stabilizing one of the time-reversed problem,
+whose value function is concave in the constant term; so Z is convex in alpha and
+f = -lambda_max(Z) / 2 concave, and its root is simple. The root is found by a
+safeguarded Newton iteration on f in alpha (:func:`_definite_edge`: f' from one
+Lyapunov solve, Newton steps from the bad side stay on it, the bracket by geometric
+midpoints when a step leaves it), each Q_c(alpha) continued by Newton's method on
+(AREFinal) from the prediction of the nearest point already solved (Lyapunov solves of
+order n; an ordered Schur form of H_M only when that does not converge to the
+anti-stabilizing solution).
 
 The bisection of earlier versions (:func:`_bisect`, one ordered Schur form of H_M per
 trial alpha) remains the fallback when the frequency-domain estimate does not certify.
