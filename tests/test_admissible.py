@@ -191,3 +191,44 @@ def test_definiteness_function_is_concave_not_monotone():
     assert f.max() > 1.1 * f[0] and f[-1] < f[0]  # up, then down: not monotone
     assert np.all(np.diff(f, 2) < 1e-9 * f.max())  # concave
     assert np.all(np.diff(qmin) < 0)
+
+
+def test_golden_max_finds_a_resonance_peak():
+    """The refinement's golden-section search on a Lorentzian peak sampled off-centre."""
+    w0, d = 1234.5, 0.7
+    f = lambda w: 1.0 / ((w - w0) ** 2 + d * d)  # noqa: E731
+    g, w = ad._golden_max(f, w0 - 3.3 * d, w0 + 5 * d, 1e-6 * d)
+    assert abs(w - w0) < 1e-5 * d
+    assert g == pytest.approx(1.0 / (d * d), rel=1e-10)
+
+
+def test_no_admissible_alpha_is_a_clear_assumption_error(monkeypatch):
+    """Should the search find no admissible alpha (lo = 0), the design stops with exit
+    status 3's error instead of designing with R_c = 0."""
+    from phsdesign.errors import AssumptionError
+    from phsdesign.synthesis import pipeline
+
+    def nothing(A_K, C_K, *a, **k):
+        return ad.AlphaBounds(0.0, 1e-9, float("nan"), float("nan"), float("nan"),
+                              "bisection", 61, 0)
+
+    monkeypatch.setattr(pipeline, "admissible_alpha", nothing)
+    cfg = phsdesign.load_config(CONFIGS / "wave.yaml", ["design.R_c=auto"])
+    with pytest.raises(AssumptionError, match="no admissible alpha"):
+        pipeline.design(cfg)
+
+
+def test_auto_design_needs_no_scipy_optimize():
+    """The search imports nothing beyond scipy.linalg (scipy.optimize costs 0.1-0.2 s of
+    start-up): checked in a fresh interpreter."""
+    import subprocess
+    import sys
+
+    code = ("import sys, phsdesign\n"
+            "from phsdesign.synthesis.pipeline import design\n"
+            f"design(phsdesign.load_config({str(CONFIGS / 'wave.yaml')!r}, "
+            "['design.R_c=auto']))\n"
+            "print('scipy.optimize' in sys.modules)")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         check=True).stdout.split()
+    assert out[-1] == "False"

@@ -206,10 +206,10 @@ class PopovFunction:
         return float(np.linalg.eigvalsh((R * self.S) @ R.conj().T)[-1])
 
     def maximize(self, ws) -> tuple[float, float]:
-        """(gamma, w) at the best of the frequencies ``ws``, refined by a bounded scalar
-        search around the REFINED best, on the scale of the nearest mode's damping."""
-        from scipy.optimize import minimize_scalar
-
+        """(gamma, w) at the best of the frequencies ``ws``, refined by a golden-section
+        search around the REFINED best, on [w0 - 5 d, w0 + 5 d], d the damping of the
+        nearest mode, down to 1e-3 d (a resonance peak is flat to 1e-6 there; the level
+        test of :func:`rc_edge` checks the result in any case)."""
         ws = np.unique(np.abs(np.asarray(ws, float)))
         vals = np.array([self(w) for w in ws])
         best = int(np.argmax(vals))
@@ -219,12 +219,31 @@ class PopovFunction:
             w0 = float(ws[j])
             k = int(np.argmin(np.abs(np.abs(lam.imag) - w0)))
             d = max(abs(lam[k].real), 1e-9 * w0, 1e-12)
-            res = minimize_scalar(lambda w: -self(w), bounds=(max(w0 - 5 * d, 0.0), w0 + 5 * d),
-                                  method="bounded",
-                                  options={"xatol": 1e-12 * max(w0, d)})
-            if -res.fun > g_best:
-                g_best, w_best = float(-res.fun), float(res.x)
+            g, w = _golden_max(self, max(w0 - 5 * d, 0.0), w0 + 5 * d, 1e-3 * d)
+            if g > g_best:
+                g_best, w_best = g, w
         return g_best, w_best
+
+
+#: 1 / golden ratio
+_INV_PHI = (np.sqrt(5.0) - 1.0) / 2.0
+
+
+def _golden_max(f, a: float, b: float, tol: float) -> tuple[float, float]:
+    """(max f, argmax) of f on [a, b] by golden-section search down to an interval of
+    ``tol`` (a local maximum when f is not unimodal there); the ends are evaluated too."""
+    c, d = b - _INV_PHI * (b - a), a + _INV_PHI * (b - a)
+    fc, fd = f(c), f(d)
+    while b - a > tol:
+        if fc >= fd:
+            b, d, fd = d, c, fc
+            c = b - _INV_PHI * (b - a)
+            fc = f(c)
+        else:
+            a, c, fc = c, d, fd
+            d = a + _INV_PHI * (b - a)
+            fd = f(d)
+    return max((fc, c), (fd, d), (f(a), a), (f(b), b))
 
 
 @dataclass(frozen=True)
@@ -302,7 +321,7 @@ def admissible_alpha(A_K, C_K, rel: float = 5e-3, start: float = 1.0,
         return AlphaBounds(rc_lo, rc_hi, rc_lo, rc_hi, w, "level set", forms, calls, hs)
     try:
         Qb = hs.solution()
-    except AssumptionError:
+    except (AssumptionError, np.linalg.LinAlgError):
         Qb = None
     edge = _definite_edge(A_K, C_K, rc_lo, Qb, rel) if Qb is not None else None
     if edge is None:

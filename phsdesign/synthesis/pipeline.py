@@ -212,6 +212,11 @@ def _design(cfg, n_c, plant, on_loop=None) -> Design:
     if dcfg["R_c"] == "auto":
         bounds = admissible_alpha(A_K, C_K)
         lo, hi = bounds.lo, bounds.hi
+        if not lo > 0:
+            raise AssumptionError(
+                f"R_c auto found no admissible alpha at n_c = {P.n}: Assump:Rc with a "
+                f"positive definite Q_c fails for every alpha tried down to {hi:.3g} "
+                f"({bounds.method}); give design.R_c, or other weights")
         # no inadmissible alpha up to 4^60: take the largest one tested, still scaled
         alpha = dcfg["R_c_auto"]["safety"] * lo
         rc_info = {"R_c_mode": "auto", "admissible_alpha_below": hi,
