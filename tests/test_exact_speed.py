@@ -64,6 +64,24 @@ def test_taylor18_exponential_against_scipy(scale):
     assert np.all(err < 1e-14 * (1.0 + np.abs(R).sum(axis=-2).max(axis=-1)) ** 2)
 
 
+def test_taylor18_scales_each_matrix_of_a_stack_on_its_own():
+    """A stack mixing small and large norms (one batch of frequencies and segments)
+    gives each matrix the accuracy it has alone, against scipy.linalg.expm: one
+    scaling for the whole stack would square the small ones' exp(A 2^-q) ~ I q times
+    and double their rounding each time (1e-10 beside a norm of 1e6)."""
+    rng = np.random.default_rng(5)
+    A = rng.standard_normal((6, 4, 4)) + 1j * rng.standard_normal((6, 4, 4))
+    A /= np.abs(A).sum(axis=-2).max(axis=-1)[:, None, None]
+    A *= np.array([1e-2, 0.5, 1.0, 1e3, 1e5, 1e6])[:, None, None]
+    with np.errstate(over="ignore", invalid="ignore"):
+        got = M4.expm_taylor18(A)
+    for a, g in zip(A[:3], got[:3], strict=True):
+        ref = sla.expm(a)
+        assert np.abs(g - ref).max() <= 2e-15 * np.abs(ref).max()
+    ref = sla.expm(A[3])
+    assert np.abs(got[3] - ref).max() <= 1e-11 * np.abs(ref).max()
+
+
 @pytest.mark.parametrize("case", ["tapered", "string", "full_L"])
 def test_step_polynomial_is_the_magnus_exponent(case):
     """Omega(s) = s^2 W2 + s W1 + W0 equals the fourth-order Magnus exponent
@@ -220,3 +238,61 @@ def test_port_check_of_one_product_is_lossless(tapered):
     HR = R + np.conj(np.swapaxes(R, 1, 2))
     assert np.all(np.linalg.norm(HR, 2, axis=(1, 2)) <= 1e-12 * np.linalg.norm(R, 2,
                                                                                 axis=(1, 2)))
+
+
+def test_pairing_failure_recounts_at_2K(tapered):
+    """The fallback of the count at K: a band whose top lies between a root's position
+    at K and at 2K Magnus segments has one root more at 2K than at K (the pairing
+    fails), so the count is made again at 2K. The result holds every root of the PDE
+    below the top, against the spectral Galerkin model (converged: two sizes agree to
+    1e-12), each within its error estimate."""
+    P = tapered
+    K = P.band_segments(1.5e5)
+    rK, r2K = PS.axis_roots(P, 1.5e5, K), PS.axis_roots(P, 1.5e5, 2 * K)
+    w = 0.5 * (rK[-1] + r2K[-1])
+    assert P.band_segments(w) == K
+    # the premise: one root in the band at 2K that is above it at K
+    assert PS.axis_roots(P, w, K).size + 1 == PS.axis_roots(P, w, 2 * K).size
+    zs = PS.plant_spectrum(P, w)
+    assert zs.certified and f"counted at 2K = {2 * K}" in zs.method
+    ev = {}
+    for n in (120, 160):
+        e = np.linalg.eigvals(C.build_plant(_tapered(["plant.discretization=spectral",
+                                                      f"plant.n_c={n}"])).A)
+        ev[n] = np.sort(e.imag[(e.imag > 0) & (e.imag <= w)])
+    assert ev[120].size == ev[160].size == zs.roots.size
+    assert np.all(np.abs(ev[120] - ev[160]) <= 1e-12 * ev[160])
+    assert np.all(np.abs(zs.roots.imag - ev[160]) <= zs.error_estimate + 1e-12 * ev[160])
+
+
+def test_damped_root_entering_the_band_at_2K_is_kept():
+    """Damped varying coefficients (Kelvin-Voigt): a band whose top lies between a
+    root's Im at 2K and at K Magnus segments (below at 2K, above at K). The PDE's root
+    is in the band (its extrapolated Im is below the top by several error estimates),
+    and the certified set holds it, against the spectral Galerkin model with the same
+    damping (converged: two sizes agree to 1e-10). Before, the root at K was left out
+    by the count at K, its partner at 2K never sought, and the set was certified one
+    root short."""
+    P = exact_plant(_tapered(["plant.damping.kelvin_voigt.shear=1e-7"]))
+    assert not P.lossless
+    K = P.band_segments(1.5e5)
+    ev = {}
+    for n in (120, 160):
+        e = np.linalg.eigvals(C.build_plant(_tapered([
+            "plant.damping.kelvin_voigt.shear=1e-7", "plant.discretization=spectral",
+            f"plant.n_c={n}"])).A)
+        e = e[(e.imag > 0) & (e.imag <= 1.5e5)]
+        ev[n] = e[np.argsort(e.imag)]
+    assert ev[120].size == ev[160].size
+    assert np.all(np.abs(ev[120] - ev[160]) <= 1e-10 * np.abs(ev[160]))
+    top = ev[160][-1]
+    rK = PS._refine(lambda s: P.log_char(s, K), [top], 2e5)[0]
+    r2K = PS._refine(lambda s: P.log_char(s, 2 * K), [top], 2e5)[0]
+    w = 0.5 * (rK.imag + r2K.imag)
+    # the premise: the PDE's root below the top, the one at K above it
+    assert P.band_segments(w) == K and r2K.imag < w < rK.imag and top.imag < w
+    ref = ev[160][ev[160].imag <= w]
+    zs = PS.plant_spectrum(P, w)
+    assert zs.certified
+    assert zs.roots.size == ref.size
+    assert np.all(np.abs(zs.roots - ref) <= zs.error_estimate + 1e-10 * np.abs(ref))

@@ -502,11 +502,19 @@ def _plant_spectrum(P: ExactPlant, w_max: float, seeds, steps: int) -> ZeroSet:
         # K finds no partner of its own at 2K, the count is made again at 2K (and a
         # root that it adds there gets its K partner from itself)
         _stage("roots", prefix=f"K = {K} Magnus segments")
+        spill = []
         r1, counts, found, method = _plant_roots(P, w_max, K, seeds, steps,
-                                                 coarse=coarse_segments(P, K))
+                                                 coarse=coarse_segments(P, K), spill=spill)
         at0, r1 = r1[r1 == 0], r1[r1 != 0]
         _stage("roots", prefix=f"2K = {2 * K} Magnus segments")
-        r2, *_ = _plant_roots(P, w_max, 2 * K, r1, steps, count=False, near=True)
+        # the roots at K just above the band are followed to 2K as well, and only the
+        # partners in the band are kept: a root that enters the band at 2K (or leaves
+        # it) breaks the pairing, and the count is made again at 2K (the axis search
+        # next to r1 sees such a root itself, through its point at w_max)
+        edge = np.concatenate(spill) if spill else np.zeros(0, complex)
+        r2, *_ = _plant_roots(P, w_max, 2 * K, np.concatenate([r1, edge]), steps,
+                              count=False, near=True)
+        r2 = r2[r2.imag <= w_max]
         counted = f"counted at K = {K}"
         if not one_to_one(r1, r2):
             r2, counts, found, method = _plant_roots(P, w_max, 2 * K, r2, steps, near=True)
@@ -568,7 +576,7 @@ def coarse_segments(P, K: int) -> int:
 
 
 def _plant_roots(P, w_max, segments, seeds, steps, count: bool = True,
-                 coarse: int | None = None, near: bool = False):
+                 coarse: int | None = None, near: bool = False, spill=None):
     """Roots with Im in [0, w_max] at ``segments`` (None: constant coefficients); with
     ``count``, certified by :func:`certify` (which may add roots; the zeros at s = 0
     lead the roots it returns). Without ``count``: the roots other than 0.
@@ -578,7 +586,9 @@ def _plant_roots(P, w_max, segments, seeds, steps, count: bool = True,
     at these segments, and its roots are then refined at ``segments`` (next to them on
     the axis, :func:`axis_roots_near`, or the last homotopy step). ``near``: ``seeds``
     are the roots of the same plant at other segments (lossless: refined next to them
-    on the axis instead of the grid)."""
+    on the axis instead of the grid). ``spill`` (a list), with ``count``: the roots
+    found above the band, Im in (w_max, 1.01 w_max], are appended to it (the count
+    leaves them out; :func:`plant_spectrum` follows them to 2K)."""
     k0 = P.zero_order()
 
     def logf(s):
@@ -634,6 +644,9 @@ def _plant_roots(P, w_max, segments, seeds, steps, count: bool = True,
 
     if not count:
         return roots, None, None, method
+    if spill is not None:
+        roots = np.asarray(roots, complex)
+        spill.append(roots[(roots.imag > w_max) & (roots.imag <= 1.01 * w_max)])
     roots, counts, found = certify(logf, roots, w_max, rate=rate, re_lo=re_lo, re_hi=re_hi,
                                    strip=strip,
                                    logf_for=_segments_for(P, w_max, segments,

@@ -105,18 +105,23 @@ def direct_exponents(P, s, lin, tau, c, h: float, bal) -> np.ndarray:
 
 def expm_taylor18(A: np.ndarray) -> np.ndarray:
     """exp of every matrix of a stack (..., n, n): the degree-18 Taylor approximant
-    (module docstring) after scaling by 2^-q, q the least with every 1-norm of the
-    stack at most THETA18, then q squarings."""
+    (module docstring) after scaling each matrix by its own 2^-q, q the least with its
+    1-norm at most THETA18, then q squarings of that matrix. (One q for the whole
+    stack would overscale its small matrices: each squaring doubles the rounding of
+    exp(A 2^-q) ~ I, so a matrix of norm 1e-2 beside one of 1e6 lost 1e-10.)"""
     A = np.asarray(A)
     shape = A.shape
     n = shape[-1]
     A = A.reshape(-1, n, n)
     if A.shape[0] == 0:
         return A.reshape(shape)
-    top = float(np.abs(A).sum(axis=-2).max(initial=0.0))
-    q = int(max(0, np.ceil(np.log2(top / THETA18)))) if top > 0 else 0
-    if q:
-        A = A * 2.0 ** -q
+    nrm = np.abs(A).sum(axis=-2).max(axis=-1)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        q = np.ceil(np.log2(nrm / THETA18))
+    q = np.where(np.isfinite(q), np.maximum(q, 0.0), 0.0).astype(int)
+    qmax = int(q.max())
+    if qmax:
+        A = A * np.exp2(-q).astype(A.real.dtype)[:, None, None]
     A2 = A @ A
     A3 = A2 @ A
     A6 = A3 @ A3
@@ -128,8 +133,12 @@ def expm_taylor18(A: np.ndarray) -> np.ndarray:
     B = (Bv.view(complex) if np.iscomplexobj(powers) else Bv).reshape(5, *A.shape)
     A9 = B[0] @ B[4] + B[3]
     R = B[1] + (B[2] + A9) @ A9
-    for _ in range(q):
-        R = R @ R
+    for j in range(qmax):
+        m = q > j
+        if m.all():
+            R = R @ R
+        else:
+            R[m] = R[m] @ R[m]
     return R.reshape(shape)
 
 
