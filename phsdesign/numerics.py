@@ -253,3 +253,25 @@ def expm_stack(A: np.ndarray) -> np.ndarray:
         m = j < s
         R[m] = R[m] @ R[m]
     return R.reshape(shape)
+
+
+def golden_section(f, a: float, b: float, iters: int = 60, xtol: float = 0.0
+                   ) -> tuple[float, float]:
+    """(x, f(x)) at a minimum of f on [a, b] by golden-section search: at most ``iters``
+    steps, until the interval is below ``xtol`` or 1e-12 of its ends (a local minimum
+    when f is not unimodal there)."""
+    g = 0.5 * (np.sqrt(5.0) - 1.0)
+    c, d = b - g * (b - a), a + g * (b - a)
+    fc, fd = f(c), f(d)
+    for _ in range(iters):
+        if fc < fd:
+            b, d, fd = d, c, fc
+            c = b - g * (b - a)
+            fc = f(c)
+        else:
+            a, c, fc = c, d, fd
+            d = a + g * (b - a)
+            fd = f(d)
+        if b - a <= max(xtol, 1e-12 * max(abs(a), abs(b), 1e-300)):
+            break
+    return (c, fc) if fc < fd else (d, fd)

@@ -197,9 +197,11 @@ def test_golden_max_finds_a_resonance_peak():
     """The refinement's golden-section search on a Lorentzian peak sampled off-centre."""
     w0, d = 1234.5, 0.7
     f = lambda w: 1.0 / ((w - w0) ** 2 + d * d)  # noqa: E731
-    g, w = ad._golden_max(f, w0 - 3.3 * d, w0 + 5 * d, 1e-6 * d)
+    from phsdesign.numerics import golden_section
+
+    w, g = golden_section(lambda x: -f(x), w0 - 3.3 * d, w0 + 5 * d, xtol=1e-6 * d)
     assert abs(w - w0) < 1e-5 * d
-    assert g == pytest.approx(1.0 / (d * d), rel=1e-10)
+    assert -g == pytest.approx(1.0 / (d * d), rel=1e-10)
 
 
 def test_no_admissible_alpha_is_a_clear_assumption_error(monkeypatch):

@@ -71,6 +71,7 @@ from ..numerics import (
     NOISE_FACTOR,
     AxisTest,
     FrequencyResponse,
+    golden_section,
     imaginary_axis_test,
 )
 from ..threads import blas_threads
@@ -145,26 +146,6 @@ def cayley(A, B, C, D):
     MiB = sla.lu_solve(lu, B)
     CMi = sla.lu_solve(lu, C.T, trans=1).T
     return Ap, np.sqrt(2.0) * MiB, np.sqrt(2.0) * CMi, D - C @ MiB
-
-
-def _golden(f, a: float, b: float, iters: int = 60) -> tuple[float, float]:
-    """Golden-section search for a minimum of f on [a, b] (the grid's neighbours of the
-    grid minimum); returns (x, f(x))."""
-    g = 0.5 * (np.sqrt(5.0) - 1.0)
-    c, d = b - g * (b - a), a + g * (b - a)
-    fc, fd = f(c), f(d)
-    for _ in range(iters):
-        if fc < fd:
-            b, d, fd = d, c, fc
-            c = b - g * (b - a)
-            fc = f(c)
-        else:
-            a, c, fc = c, d, fd
-            d = a + g * (b - a)
-            fd = f(d)
-        if b - a <= 1e-12 * max(abs(a), abs(b), 1e-300):
-            break
-    return (c, fc) if fc < fd else (d, fd)
 
 
 def _phi_eigs(G) -> np.ndarray:
@@ -407,7 +388,7 @@ def _passivity(ctrl: Controller, grid_points: int) -> PassivityResult:
                 w = np.exp(lw)
                 return float(_phi_eigs(direct(1j * w)[None])[0, 0]) * weight(w)
             bounds, back = (np.log(freq_g[k - 1]), np.log(freq_g[k + 1])), np.exp
-        x_best, f_best = _golden(f, *bounds)
+        x_best, f_best = golden_section(f, *bounds)
         if np.isfinite(f_best) and f_best < margin:
             margin, worst = float(f_best), float(back(x_best))
     if dt == 0 and ctrl.m and image is not None:  # the limit w -> infinity

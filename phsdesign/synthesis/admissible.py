@@ -219,31 +219,11 @@ class PopovFunction:
             w0 = float(ws[j])
             k = int(np.argmin(np.abs(np.abs(lam.imag) - w0)))
             d = max(abs(lam[k].real), 1e-9 * w0, 1e-12)
-            g, w = _golden_max(self, max(w0 - 5 * d, 0.0), w0 + 5 * d, 1e-3 * d)
-            if g > g_best:
-                g_best, w_best = g, w
+            w, g = numerics.golden_section(lambda x: -self(x), max(w0 - 5 * d, 0.0),
+                                           w0 + 5 * d, xtol=1e-3 * d)
+            if -g > g_best:
+                g_best, w_best = -g, w
         return g_best, w_best
-
-
-#: 1 / golden ratio
-_INV_PHI = (np.sqrt(5.0) - 1.0) / 2.0
-
-
-def _golden_max(f, a: float, b: float, tol: float) -> tuple[float, float]:
-    """(max f, argmax) of f on [a, b] by golden-section search down to an interval of
-    ``tol`` (a local maximum when f is not unimodal there); the ends are evaluated too."""
-    c, d = b - _INV_PHI * (b - a), a + _INV_PHI * (b - a)
-    fc, fd = f(c), f(d)
-    while b - a > tol:
-        if fc >= fd:
-            b, d, fd = d, c, fc
-            c = b - _INV_PHI * (b - a)
-            fc = f(c)
-        else:
-            a, c, fc = c, d, fd
-            d = a + _INV_PHI * (b - a)
-            fd = f(d)
-    return max((fc, c), (fd, d), (f(a), a), (f(b), b))
 
 
 @dataclass(frozen=True)
