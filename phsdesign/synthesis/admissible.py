@@ -27,8 +27,9 @@ the lightly damped modes), then maximized around the best of them. The estimate 
 form of H_M must have no eigenvalue on the axis by the rule of :func:`rc_test`; if it
 has, those eigenvalues are frequencies where gamma >= 1/(2 lo), they and their
 midpoints become candidates, and the estimate rises (a few rounds at most). The same
-Schur form gives Q_c at lo, so the common case costs two decompositions of H_M in all
-(this one and the design's own at the chosen alpha), not one per bisection step.
+Schur form gives Q_c at lo: when Assump:Rc is the binding edge, the design costs two
+decompositions of H_M in all (this one and the design's own at the chosen alpha), not
+one per bisection step. (On every shipped config Q_c > 0 binds first; see below.)
 hi = (1 + rel/2) / (2 gamma_est) is inadmissible: the level 1/(2 hi) < gamma(w_est) is
 attained at two frequencies about w_est, where H_M(hi) has imaginary eigenvalues.
 
