@@ -119,6 +119,7 @@ import scipy.linalg as sla
 from ..errors import ConfigError
 from ..numerics import expm_stack as expm
 from . import magnus as M4
+from .magnus import apply as _apply
 from .models import PortHamiltonianPDE, first_order_form
 
 EPS = np.finfo(float).eps
@@ -775,19 +776,6 @@ def _product_tree(Phi: np.ndarray):
         logs = logs + np.log(sc).sum(axis=1)
         P = Q if P.shape[1] == 2 * m else np.concatenate([Q, P[:, 2 * m:]], axis=1)
     return P[:, 0], logs
-
-
-def _apply(P: np.ndarray, X: np.ndarray) -> np.ndarray:
-    """P @ X for stacks of small matrices (..., n, n) @ (..., n, m). For n <= 2 as n
-    broadcast products (5x faster than numpy's batched matmul at 1000 matrices);
-    otherwise matmul, which wins from n = 4."""
-    n = P.shape[-1]
-    if n > 2:
-        return P @ X
-    Y = P[..., :, 0, None] * X[..., None, 0, :]
-    for j in range(1, n):
-        Y = Y + P[..., :, j, None] * X[..., None, j, :]
-    return Y
 
 
 def exact_plant(cfg: dict, segments: int | None = None) -> ExactPlant:

@@ -27,6 +27,7 @@ from ..limits import MAX_SIZES
 from ..paths import check_path
 from .boundary import components, port_names, resolve_boundary
 from .checks import _check_keys, _number, _suggest, _type_name
+from .coefficients import parameter_function as parameter_function  # re-exported
 from .discretization import (  # re-exported: the family's spec (plant.discretization)
     DISCRETIZATIONS as DISCRETIZATIONS,
 )
@@ -34,11 +35,10 @@ from .discretization import check_discretization_size as check_discretization_si
 from .discretization import dense_discretization as dense_discretization
 from .discretization import resolve_discretization as resolve_discretization
 from .discretization import size_step as size_step
-from .expr import ExpressionError, compile_expression
 from .general import GENERAL_ONLY as GENERAL_ONLY
 from .general import _resolve_general
 from .general import is_full_L as is_full_L
-from .piecewise import breaks_in, is_piecewise, piecewise_function, resolve_piecewise
+from .piecewise import breaks_in, is_piecewise, resolve_piecewise
 from .yamlio import MAX_CONFIG_DEPTH, MAX_OVERRIDE_CHARS, YAMLLimitError, read_yaml, safe_load
 from .yamlio import dump_yaml as dump_yaml  # re-exported: the config's writer
 
@@ -130,30 +130,6 @@ def _merge(base, over):
         else:
             out[k] = copy.deepcopy(v)
     return out
-
-
-def parameter_function(value, key):
-    """A parameter as a function of zeta: a number, a safe expression of ``z``, or a
-    piecewise mapping of those (:mod:`phsdesign.spec.piecewise`; its callable carries
-    its ``breaks``)."""
-    if is_piecewise(value):
-        return piecewise_function(value, key, parameter_function)
-    if isinstance(value, bool):
-        raise ConfigError(key, "a number or an expression of z", f"bool {value!r}")
-    if isinstance(value, (int, float)):
-        try:
-            v = float(value)
-        except OverflowError:
-            raise ConfigError(key, "a number in the float range",
-                              f"an integer of {len(str(value))} digits") from None
-        return lambda z: np.full(np.shape(z), v)
-    if isinstance(value, str):
-        try:
-            return compile_expression(value)
-        except ExpressionError as exc:
-            raise ConfigError(key, "a number or an expression of z", str(exc)) from None
-    raise ConfigError(key, "a number, an expression of z or {piecewise: {breaks:, "
-                      "values:}}", f"{_type_name(value)} {value!r}")
 
 
 def weight_matrix(value, n, key, definite=False, allow_none=False, build=True,

@@ -8,16 +8,11 @@ from __future__ import annotations
 import numpy as np
 
 from ..errors import ConfigError
+from .coefficients import parameter_function
 from .piecewise import is_piecewise
 
 #: The keys only the general class has (and needs).
 GENERAL_ONLY = ("variables", "kinds", "P1", "P0", "G0", "L")
-
-
-def _parameter_function(v, key):
-    from .config import parameter_function  # the one compiler of coefficients
-
-    return parameter_function(v, key)
 
 
 def _resolve_general(raw, d):
@@ -82,7 +77,7 @@ def _resolve_full_L(L, n, domain) -> list:
             if is_piecewise(v):
                 raise ConfigError(key, "a number or an expression of z (piecewise entries "
                                   "of a full L: not built)", "a piecewise mapping")
-            f = _parameter_function(v, key)
+            f = parameter_function(v, key)
             vals[:, i, j] = np.broadcast_to(np.asarray(f(zs), float), zs.shape)
             if not np.all(np.isfinite(vals[:, i, j])):
                 raise ConfigError(key, "finite values on the domain", "inf or nan")
