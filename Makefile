@@ -28,20 +28,28 @@ $(STAMP): pyproject.toml
 	$(BIN)/python -m pip install --quiet -e '.[test]'
 	touch $(STAMP)
 
-paper: $(STAMP)
+# the bytecode of phsdesign's own modules, again whenever one changes: an editable
+# install compiles none, and where PYTHONDONTWRITEBYTECODE is set (these machines) none
+# is ever written, so every command compiled its 60 modules anew (0.1-0.15 s each time)
+PYC := $(VENV)/.compiled
+$(PYC): $(STAMP) $(shell find phsdesign -name '*.py')
+	$(BIN)/python -m compileall -q phsdesign
+	touch $(PYC)
+
+paper: $(PYC)
 	$(BIN)/phsdesign paper --out results/paper $(if $(filter 1 true yes,$(PAPER_FAST)),--fast,)
 
-demo: $(STAMP)
+demo: $(PYC)
 	$(BIN)/phsdesign design configs/beam.yaml
 	$(BIN)/phsdesign verify --nc 200
 
 # the suite in one worker process per core (pytest-xdist); TEST_JOBS=0 runs it in this one
 TEST_JOBS ?= auto
 
-test: $(STAMP)
+test: $(PYC)
 	$(BIN)/python -m pytest -q -n $(TEST_JOBS)
 
-test-all: $(STAMP)
+test-all: $(PYC)
 	$(BIN)/python -m pytest -q -n $(TEST_JOBS) -m "slow or not slow"
 
 # the suite on every Python >= 3.10 found (pyenv's, /usr/bin/python3, python3.1x on PATH),
@@ -51,16 +59,16 @@ test-matrix:
 	$(PYTHON) .ci/test_matrix.py $(if $(filter 1 true yes,$(SMOKE)),--smoke,) $(foreach p,$(PYTHONS),--python $(p)) $(if $(MATRIX_SKIP),--skip-venv $(MATRIX_SKIP),)
 
 # the fuzz suite with many more (randomly seeded) examples than `make test` runs
-fuzz: $(STAMP)
+fuzz: $(PYC)
 	PHSDESIGN_FUZZ=1 $(BIN)/python -m pytest -q tests/test_fuzz.py
 
 # one rule per shipped sweep file, so `make -j sweep` runs them side by side
 sweep: $(SWEEP_OUT)
 
-results/sweeps/%/sweep.csv: configs/sweeps/%.yaml $(STAMP)
+results/sweeps/%/sweep.csv: configs/sweeps/%.yaml $(PYC)
 	$(BIN)/phsdesign sweep $< --out results/sweeps/$*
 
-bench: $(STAMP)
+bench: $(PYC)
 	$(BIN)/python benchmarks/run.py
 
 lint: $(STAMP)

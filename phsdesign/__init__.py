@@ -189,9 +189,20 @@ def main():
         pass
     try:
         try:
-            from .cli import run
+            worker = None
+            if _command_of(args) == "design":
+                # its figure worker, forked now: before the command line's imports,
+                # which its child need not share (phsdesign.plots.worker)
+                from .plots import worker
 
-            code = run(args)
+                worker.prestart(args)
+            try:
+                from .cli import run
+
+                code = run(args)
+            finally:
+                if worker is not None:
+                    worker.discard()
         except SystemExit as exc:
             code = exc.code if isinstance(exc.code, int) else (0 if exc.code is None else 1)
         except BaseException as exc:  # an interrupt during the imports, or a bug
@@ -216,4 +227,11 @@ def main():
         signal.signal(signal.SIGINT, signal.SIG_IGN)
     except (ValueError, OSError):
         pass
+    # the process ends here. The interpreter's shut-down would walk every object in one
+    # last collection (0.03 s with numpy, scipy and typer loaded) only to free what the
+    # exit frees anyway; frozen, they are left out of it. Every result is written and
+    # closed by now, and atexit handlers and weakref finalizers run as before.
+    import gc
+
+    gc.freeze()
     raise SystemExit(code)

@@ -12,9 +12,11 @@ from __future__ import annotations
 
 import io as _io
 import json
+import os
 import platform
+import re
+import sys
 from dataclasses import dataclass
-from importlib import metadata
 from pathlib import Path
 
 import numpy as np
@@ -106,17 +108,12 @@ def save_mat(path, arrays: dict) -> Path:
     return atomic_write_bytes(path, buf.getvalue())
 
 
-#: zlib level of the PNG files: 1 encodes a figure in 2/3 of the time of Pillow's
-#: default 6 (21 ms against 29 ms for eigenvalues.png) for a file 10 % larger
-PNG_COMPRESS_LEVEL = 1
-
-
 def render_png(fig, dpi: int = 130) -> bytes:
-    """A matplotlib Figure drawn (Agg) and encoded as PNG, in memory."""
-    buf = _io.BytesIO()
-    fig.savefig(buf, format="png", dpi=dpi,
-                pil_kwargs={"compress_level": PNG_COMPRESS_LEVEL})
-    return buf.getvalue()
+    """A matplotlib Figure drawn (Agg) and encoded as PNG, in memory
+    (:func:`phsdesign.plots.common.render_png`)."""
+    from .plots.common import render_png
+
+    return render_png(fig, dpi)
 
 
 def save_figure(fig, path, dpi: int = 130) -> Path:
@@ -203,13 +200,67 @@ def save_config(path, cfg: dict) -> Path:
 
 
 def package_versions() -> dict:
+    """{"python": its version, package: its installed version or None} of PACKAGES."""
     out = {"python": platform.python_version()}
+    listings = {}  # one listing of each directory for all of them
     for p in PACKAGES:
-        try:
-            out[p] = metadata.version(p)
-        except metadata.PackageNotFoundError:
-            out[p] = None
+        out[p] = installed_version(p, listings)
     return out
+
+
+def installed_version(name: str, listings: dict | None = None) -> str | None:
+    """The version of distribution ``name`` that ``importlib.metadata.version`` gives, or
+    None if it is not installed.
+
+    First the ``Version`` field of the first ``<name>-<version>.dist-info`` on
+    ``sys.path`` (the one importlib.metadata finds first: it searches the same
+    directories in the same order), read directly: importing importlib.metadata (email,
+    zipfile, csv) and its lookups cost a command 0.03-0.05 s. Anything else (an egg, a
+    zip archive on the path, no or an unreadable dist-info) is left to
+    importlib.metadata. ``listings``: {directory: its entries}, filled and reused by
+    the caller's calls."""
+    listings = {} if listings is None else listings
+    want = re.sub(r"[-_.]+", "_", name).lower()
+    for entry in sys.path:
+        root = entry or "."
+        if not os.path.isdir(root):
+            if os.path.exists(root):  # a zip archive: importlib.metadata reads those
+                return _metadata_version(name)
+            continue
+        if root not in listings:
+            try:
+                listings[root] = os.listdir(root)
+            except OSError:
+                listings[root] = []
+        names = listings[root]
+        for d in names:
+            stem, _, ext = d.rpartition(".")
+            if ext.lower() not in ("dist-info", "egg-info"):
+                continue
+            dist = stem.partition("-")[0]
+            if re.sub(r"[-_.]+", "_", dist).lower() != want:
+                continue
+            if ext.lower() == "dist-info":
+                try:
+                    with open(os.path.join(root, d, "METADATA"), encoding="utf-8") as f:
+                        for line in f:
+                            if line.startswith("Version:"):
+                                return line.partition(":")[2].strip()
+                            if not line.strip():  # the end of the headers
+                                break
+                except OSError:
+                    pass
+            return _metadata_version(name)  # the first match is not a plain dist-info
+    return _metadata_version(name)
+
+
+def _metadata_version(name: str) -> str | None:
+    from importlib import metadata
+
+    try:
+        return metadata.version(name)
+    except metadata.PackageNotFoundError:
+        return None
 
 
 def provenance(cfg: dict, timings: dict | None = None) -> dict:

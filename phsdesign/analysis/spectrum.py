@@ -14,7 +14,6 @@ from dataclasses import dataclass, field
 import numpy as np
 import scipy.linalg as sla
 import scipy.sparse as sp
-import scipy.sparse.linalg as spla
 
 from ..errors import SolverError
 from ..numerics import EPS, condition_numbers
@@ -121,6 +120,7 @@ def _balance_sparse(A, iters: int = 50, rtol: float = 1e-6) -> np.ndarray:
     Newton converges in about a dozen steps (to a norm at or below LAPACK's balancing
     on sizes both can handle).
     """
+    import scipy.sparse.linalg as spla  # when used: 15 ms of every import
     A = sp.coo_matrix(A)
     n = A.shape[0]
     off = (A.row != A.col) & (A.data != 0)
@@ -169,6 +169,7 @@ def band_spectrum(Acl, band: tuple, k: int = BAND_K) -> Spectrum:
     eigenvectors (Arnoldi on the adjoint with the same LU factors) give the condition
     numbers.
     """
+    import scipy.sparse.linalg as spla  # when used: 15 ms of every import
     lo, hi = float(band[0]), float(band[1])
     n = Acl.shape[0]
     k = int(min(k, n - 2))
@@ -250,6 +251,7 @@ def plant_spectrum(Ph, band=None) -> np.ndarray:  # Ph: PHSystem
     """Eigenvalues of the refined open-loop plant A_h. Dense and lossless: those of
     the skew-symmetric Q_h^1/2 J_h Q_h^1/2 (exactly imaginary, by a Hermitian solver).
     Sparse: the band, by shift-invert (the plant has no dissipation to balance)."""
+    import scipy.sparse.linalg as spla  # when used: 15 ms of every import
     if not Ph.sparse:
         if Ph.lossless:
             sq = np.sqrt(Ph.q)

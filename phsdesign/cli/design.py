@@ -78,13 +78,14 @@ def design(
     The output folder is written as one unit: a re-design replaces it whole (with the
     results of the old design in it), and an interrupted one leaves it as it was.
     """
-    from .. import files as io  # before the fork: the child needs it too
-    from ..plots.worker import FigureWorker
+    from .. import files as io
+    from ..plots import worker
 
     t0 = time.perf_counter()
     # first, before the imports below and before any lock: its child imports
-    # matplotlib on the other core meanwhile, then draws eigenvalues.png
-    with FigureWorker(enabled=not no_plot) as figures:
+    # matplotlib on the other core meanwhile, then draws eigenvalues.png (forked at
+    # the process's entry by phsdesign.main, or here when called as run([...]))
+    with worker.take(enabled=not no_plot) as figures:
         from .. import limits
         from ..plots.design import loop_panel
         from ..synthesis.pipeline import design as run_design

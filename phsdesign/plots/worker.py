@@ -28,10 +28,26 @@ answer, or a request not read, within :attr:`FigureWorker.timeout`),
 process, as without a worker (which raises the error the figure has, if any).
 Leaving the ``with`` block kills a child still running and reaps it. Where there is no
 fork (Windows) or fork is unsafe (macOS system libraries), no child is started.
+
+The garbage collector: the objects that exist at the fork are frozen (``gc.freeze``,
+the pattern Python's documentation gives for a fork without exec) until the worker
+closes, and the child runs without it. A collection in either process would otherwise
+walk every inherited object, which writes to its page and so copies it (copy on
+write): a full collection in the child, while it imports matplotlib, touched the whole
+heap of the parent.
+
+**Started at the process's entry** (:func:`prestart`): ``phsdesign design`` without
+``--no-plot`` forks its worker in :func:`phsdesign.main`, as soon as numpy is imported
+(which parent and child share), before the command line's own imports (typer, the
+commands, scipy); the ``design`` command then takes it (:func:`take`), and
+:func:`discard` ends one that no command took (a usage error, say). This starts the
+child's imports 0.05-0.1 s earlier than a fork in the command: on two cores they take
+longer than the parent's path to the figure's data.
 """
 
 from __future__ import annotations
 
+import gc
 import os
 import pickle
 import signal
@@ -61,9 +77,12 @@ class FigureWorker:
         self._req: int | None = None
         self._resp: int | None = None
         self._submitted = False
+        self._started = False  # entered once (the pre-started worker is entered twice)
+        self._froze = False  # this worker froze the collector's objects (gc.freeze)
 
     def __enter__(self):
-        if self.enabled:
+        if self.enabled and not self._started:
+            self._started = True
             try:
                 self._start()
             except BaseException:  # a Ctrl-C held during the fork, raised at its end:
@@ -103,10 +122,14 @@ class FigureWorker:
                     # down): the child runs only this module's code, in one thread,
                     # and leaves by os._exit
                     warnings.simplefilter("ignore", DeprecationWarning)
+                    if gc.get_freeze_count() == 0:  # not a caller's own frozen objects
+                        gc.freeze()
+                        self._froze = True
                     pid = os.fork()
             except OSError:  # no memory or no process slot: draw in-process
                 for fd in (req_r, req_w, resp_r, resp_w):
                     os.close(fd)
+                self._unfreeze()
             else:
                 if pid == 0:  # the child: never returns
                     _child(req_r, resp_w, parent, self.dpi)
@@ -172,6 +195,12 @@ class FigureWorker:
                 os.close(fd)
                 setattr(self, name, None)
         self._reap(kill=True)
+        self._unfreeze()
+
+    def _unfreeze(self):
+        if self._froze:
+            self._froze = False
+            gc.unfreeze()
 
     def _reap(self, kill: bool):
         if self.pid is None:
@@ -192,6 +221,7 @@ def _child(req: int, resp: int, parent: int, dpi: int):
     """The child's whole life (module docstring): imports, one figure, os._exit."""
     code = 1
     try:
+        gc.disable()  # a short life, and no page of the parent's heap touched (docstring)
         signal.signal(signal.SIGINT, signal.SIG_IGN)
         signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})
         signal.signal(signal.SIGTERM, signal.SIG_DFL)
@@ -202,8 +232,8 @@ def _child(req: int, resp: int, parent: int, dpi: int):
         _close_inherited(keep={0, 1, 2, req, resp})
         from matplotlib.backends import backend_agg  # noqa: F401 (what savefig draws with)
 
-        from .. import files, plots
-        from . import common  # noqa: F401 (matplotlib's figure machinery, the Agg backend)
+        from .. import plots
+        from . import common  # matplotlib's figure machinery, the Agg backend
 
         data = _read_all(req)
         os.close(req)
@@ -211,7 +241,7 @@ def _child(req: int, resp: int, parent: int, dpi: int):
             name, args = pickle.loads(data)
             t0 = time.perf_counter()
             try:
-                png = files.render_png(getattr(plots, name)(*args), dpi=dpi)
+                png = common.render_png(getattr(plots, name)(*args), dpi=dpi)
                 msg = ("ok", png, time.perf_counter() - t0)
             except Exception as exc:  # the parent draws it and sees it
                 msg = ("error", f"{type(exc).__name__}: {exc}", 0.0)
@@ -286,3 +316,50 @@ def _read_all(fd: int, deadline: float | None = None) -> bytes | None:
         if not chunk:
             return b"".join(chunks)
         chunks.append(chunk)
+
+
+#: The worker :func:`prestart` started, until a command takes it or :func:`discard`.
+_prestarted: FigureWorker | None = None
+
+
+def wants_figure(args) -> bool:
+    """Whether the command line ``args`` is ``phsdesign design`` with its figure (no
+    ``--no-plot``, no help): the one command whose worker :func:`prestart` starts."""
+    words = [a for a in args if not a.startswith("-")]
+    return (words[:1] == ["design"] and "--no-plot" not in args
+            and not {"--help", "-h", "--version"} & set(args))
+
+
+def prestart(args) -> None:
+    """Start the figure worker of the command line ``args`` now, if it has one
+    (:func:`wants_figure`): called by :func:`phsdesign.main` at the process's entry,
+    before any lock. A Ctrl-C meanwhile propagates, with the child ended."""
+    global _prestarted
+    if not (CAN_FORK and _prestarted is None and wants_figure(args)):
+        return
+    import numpy  # noqa: F401 (shared by parent and child: imported once, before the fork)
+
+    w = FigureWorker()
+    w.__enter__()
+    _prestarted = w
+
+
+def take(enabled: bool = True) -> FigureWorker:
+    """The worker :func:`prestart` started, if any (ended, and a new disabled one
+    returned, when ``enabled`` is False), else a new ``FigureWorker(enabled)``. Use it
+    as ``with take(...) as w:``; the block's end closes it either way."""
+    global _prestarted
+    w, _prestarted = _prestarted, None
+    if w is not None:
+        if enabled:
+            return w
+        w.close()
+    return FigureWorker(enabled=enabled)
+
+
+def discard() -> None:
+    """End the pre-started worker that no command took."""
+    global _prestarted
+    w, _prestarted = _prestarted, None
+    if w is not None:
+        w.close()

@@ -172,8 +172,10 @@ def design(cfg, n_c: int | None = None, plant: PHSystem | None = None,
 
     ``on_loop(cfg, plant, alpha, eigenvalues, abscissae)`` is called once the design
     loop is known (the eigenvalues of A, A - BK and A - LC, and the spectral abscissae
-    of the last two), before the comparison with the PDE: the CLI hands the figure's
-    data to its drawing process there.
+    of the last two), before the checks of Q_c and of the controller (the Riccati
+    cross-check, eq. (Rc), A - LC Hurwitz: a design that fails one raises after the
+    call) and the comparison with the PDE: the CLI hands the figure's data to its
+    drawing process there.
 
     Raises
     ------
@@ -188,6 +190,40 @@ def design(cfg, n_c: int | None = None, plant: PHSystem | None = None,
         cfg = config_mod.load_config(cfg)
     with blas_threads(2 * (cfg["plant"]["n_c"] if n_c is None else n_c)):
         return _design(cfg, n_c, plant, on_loop)
+
+
+def _cross_check(ric, A_K, Rc, C_K, n, ric_cfg) -> dict | None:
+    """The Riccati solution checked by a second method (``design.riccati.cross_check``;
+    by default scipy's or the Schur route up to CROSS_CHECK_MAX_N states, a Newton step
+    above): its summary, or SolverError."""
+    cross = ric_cfg["cross_check"]
+    if cross is None:
+        cross = (("scipy" if ric.method != "scipy" else "schur")
+                 if n <= CROSS_CHECK_MAX_N else "newton")
+    cross_info = None
+    if cross == "newton":
+        cross_info = newton_check(ric.Qc, A_K, Rc, C_K)
+        cross_info["residual"] = ric.residual
+        if not cross_info["anti_stable_margin"] > 0:
+            raise SolverError(
+                f"Q_c is not the anti-stabilizing solution of (AREFinal): A_K + 2 R_c Q_c "
+                f"has an eigenvalue with Re <= 0 (relative margin "
+                f"{cross_info['anti_stable_margin']:.2e})")
+        if not cross_info["relative_difference"] < CROSS_CHECK_RTOL:
+            raise SolverError(
+                f"Riccati check: a Newton step from Q_c ({ric.method!r}) moves it by "
+                f"{cross_info['relative_difference']:.2e} (relative), above "
+                f"{CROSS_CHECK_RTOL:.0e}: Q_c is not accurate enough")
+    elif cross:
+        other = solve_spr_are(A_K, Rc, C_K, cross, rtol=ric_cfg["rtol"])
+        diff = float(np.linalg.norm(other.Qc - ric.Qc) / np.linalg.norm(ric.Qc))
+        cross_info = {"method": cross, "relative_difference": diff,
+                      "residual": other.residual}
+        if not diff < CROSS_CHECK_RTOL:
+            raise SolverError(f"Riccati methods disagree: {ric.method!r} and {cross!r} give "
+                              f"Q_c differing by {diff:.2e} (relative), above "
+                              f"{CROSS_CHECK_RTOL:.0e}")
+    return cross_info
 
 
 def _design(cfg, n_c, plant, on_loop=None) -> Design:
@@ -260,41 +296,26 @@ def _design(cfg, n_c, plant, on_loop=None) -> Design:
             f"maximal one, is indefinite, so no solution Q_c > 0 exists; "
             + bounds_text(A_K, C_K, alpha)) from exc
     del hs
-    cross = ric_cfg["cross_check"]
-    if cross is None:
-        cross = (("scipy" if ric.method != "scipy" else "schur")
-                 if P.n <= CROSS_CHECK_MAX_N else "newton")
-    cross_info = None
-    if cross == "newton":
-        cross_info = newton_check(ric.Qc, A_K, Rc, C_K)
-        cross_info["residual"] = ric.residual
-        if not cross_info["anti_stable_margin"] > 0:
-            raise SolverError(
-                f"Q_c is not the anti-stabilizing solution of (AREFinal): A_K + 2 R_c Q_c "
-                f"has an eigenvalue with Re <= 0 (relative margin "
-                f"{cross_info['anti_stable_margin']:.2e})")
-        if not cross_info["relative_difference"] < CROSS_CHECK_RTOL:
-            raise SolverError(
-                f"Riccati check: a Newton step from Q_c ({ric.method!r}) moves it by "
-                f"{cross_info['relative_difference']:.2e} (relative), above "
-                f"{CROSS_CHECK_RTOL:.0e}: Q_c is not accurate enough")
-    elif cross:
-        other = solve_spr_are(A_K, Rc, C_K, cross, rtol=ric_cfg["rtol"])
-        diff = float(np.linalg.norm(other.Qc - ric.Qc) / np.linalg.norm(ric.Qc))
-        cross_info = {"method": cross, "relative_difference": diff,
-                      "residual": other.residual}
-        if not diff < CROSS_CHECK_RTOL:
-            raise SolverError(f"Riccati methods disagree: {ric.method!r} and {cross!r} give "
-                              f"Q_c differing by {diff:.2e} (relative), above "
-                              f"{CROSS_CHECK_RTOL:.0e}")
     t["riccati"] = time.perf_counter() - t0
 
     t0 = time.perf_counter()
     ctrl = spr_ph_form(A, B, C, K, ric.Qc)
-    match = matching_errors(ctrl, A, B, C, K, Rc)
-    kyp = kyp_certificate(ctrl)
     A_L = A - ctrl.L @ C
     ev_L = np.linalg.eigvals(A_L)
+    t["controller"] = time.perf_counter() - t0
+    if on_loop is not None:  # the design loop is known: e.g. its figure can be drawn
+        # before the checks below, which the drawing then overlaps (one that fails
+        # still raises before any result exists)
+        on_loop(cfg, P, alpha, {"A": ev_A, "A_BK": ev_K, "A_LC": ev_L},
+                {"A_BK": abs_AK, "A_LC": spectral_abscissa(A_L, ev_L)})
+
+    t0 = time.perf_counter()
+    cross_info = _cross_check(ric, A_K, Rc, C_K, P.n, ric_cfg)
+    t["riccati"] += time.perf_counter() - t0
+
+    t0 = time.perf_counter()
+    match = matching_errors(ctrl, A, B, C, K, Rc)
+    kyp = kyp_certificate(ctrl)
     abs_AL = check_hurwitz(A_L, "A - L C", "Prop:Main (A - LC Hurwitz)", eigenvalues=ev_L)
     if not match["Rc"] <= RC_RECOVERY_RTOL:
         raise SolverError(
@@ -304,10 +325,7 @@ def _design(cfg, n_c, plant, on_loop=None) -> Design:
     if not match["Rc_min_eig"] > 0:
         raise AssumptionError(f"recovered R_c is not positive definite (min eig "
                               f"{match['Rc_min_eig']:.3e})")
-    t["controller"] = time.perf_counter() - t0
-    if on_loop is not None:  # the design loop is known: e.g. its figure can be drawn
-        on_loop(cfg, P, alpha, {"A": ev_A, "A_BK": ev_K, "A_LC": ev_L},
-                {"A_BK": abs_AK, "A_LC": abs_AL})
+    t["controller"] += time.perf_counter() - t0
 
     t0 = time.perf_counter()
     validity = design_validity_or_reason(P, eigenfrequencies(P, eigenvalues=ev_A))
