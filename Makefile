@@ -30,10 +30,12 @@ $(STAMP): pyproject.toml
 
 # the bytecode of phsdesign's own modules, again whenever one changes: an editable
 # install compiles none, and where PYTHONDONTWRITEBYTECODE is set (these machines) none
-# is ever written, so every command compiled its 60 modules anew (0.1-0.15 s each time)
+# is ever written, so every command compiled its 60 modules anew (0.1-0.15 s each time).
+# checked-hash: each import compares the source's hash (not its mtime and size, which an
+# edit within the same second can keep), at no measurable cost
 PYC := $(VENV)/.compiled
 $(PYC): $(STAMP) $(shell find phsdesign -name '*.py')
-	$(BIN)/python -m compileall -q phsdesign
+	$(BIN)/python -m compileall -q --invalidation-mode checked-hash phsdesign
 	touch $(PYC)
 
 paper: $(PYC)

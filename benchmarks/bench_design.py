@@ -3,9 +3,11 @@
 - ``design beam.yaml (process)``: the whole ``phsdesign design configs/beam.yaml``
   process, plot included; target 2 s; its ratio to the bare imports of numpy,
   scipy.linalg, matplotlib, yaml and typer (issue 22: at most 1.6x; the ratio column is
-  their median over this one's). The figure's matplotlib import runs in a forked child
-  on the other core while the design is computed (phsdesign/plots/worker.py); what is
-  left of it is the drawing after the design (0.05-0.1 s).
+  their median over this one's). The three process rows run round-robin (one run of
+  each in turn), so that the ratios are side by side. The figure's matplotlib import
+  runs in a forked child on the other core while the design is computed
+  (phsdesign/plots/worker.py); what is left of it is the drawing after the design
+  (0.08-0.1 s).
 - ``design compute n_c=80``: discretize + LQR + Assump:Rc + Riccati (+ cross-check) +
   controller, in process; target 0.2 s. Baseline: the bare solver calls
   (control.lqr + scipy solve_continuous_are on the dual equation), no checks.
@@ -90,12 +92,14 @@ def _bare():
 
 
 BENCHMARKS = [
+    # side by side (round-robin): issue 22's target is the ratio of the two
     dict(name="bare imports numpy scipy.linalg matplotlib yaml typer (process)",
-         func=_imports, repeat=5, target_s=None),
-    dict(name="design beam.yaml (process)", func=_process(), repeat=5, target_s=2.0,
-         baseline="bare imports numpy scipy.linalg matplotlib yaml typer (process)"),
-    dict(name="design beam.yaml --no-plot (process)", func=_process("--no-plot"), repeat=5,
-         target_s=None,
+         func=_imports, repeat=9, target_s=None, interleave="design process"),
+    dict(name="design beam.yaml (process)", func=_process(), repeat=9, target_s=2.0,
+         baseline="bare imports numpy scipy.linalg matplotlib yaml typer (process)",
+         interleave="design process"),
+    dict(name="design beam.yaml --no-plot (process)", func=_process("--no-plot"), repeat=9,
+         target_s=None, interleave="design process",
          baseline="bare imports numpy scipy.linalg matplotlib yaml typer (process)"),
     dict(name="bare solver calls n_c=80", func=_bare, repeat=7, target_s=None),
     dict(name="design compute n_c=80", func=lambda: design(cfg80), repeat=7, target_s=0.2,

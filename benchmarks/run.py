@@ -7,6 +7,9 @@ Each ``benchmarks/bench_*.py`` module defines ``BENCHMARKS``: a list of dicts wi
   target_s  the issue's target in seconds, or None
   baseline  name of a case in the same run to divide by (ratio column), or None
   setup     optional callable run once before the case
+  interleave  optional group name: the consecutive cases of one group are timed in turn
+            (one run of each, then the next round), so that their ratios are measured
+            side by side, in the same moments of a machine whose speed drifts
 Prints a Markdown table of medians; ``--json FILE`` also writes the numbers. A module may
 also define ``REPORTS``: callables returning Markdown tables (not timings) printed after
 it.
@@ -56,6 +59,35 @@ def time_case(c, repeat=None):
     return ts
 
 
+def time_group(group, repeat=None):
+    """Times of the cases of one ``interleave`` group, round-robin (module docstring)."""
+    for c in group:
+        if c.get("setup"):
+            c["setup"]()
+        if c.get("warmup", True):
+            c["func"]()
+    n = repeat or max(c.get("repeat", 5) for c in group)
+    ts = [[] for _ in group]
+    for _ in range(n):
+        for c, t in zip(group, ts, strict=True):
+            t0 = time.perf_counter()
+            c["func"]()
+            t.append(time.perf_counter() - t0)
+    return ts
+
+
+def _groups(cases):
+    """The cases in order, consecutive ones of one interleave group together."""
+    out = []
+    for c in cases:
+        g = c.get("interleave")
+        if g is not None and out and out[-1][0].get("interleave") == g:
+            out[-1].append(c)
+        else:
+            out.append([c])
+    return out
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("-k", default=None, help="only cases whose name contains this (or one "
@@ -66,12 +98,15 @@ def main(argv=None):
     reports = []
     cases = load_cases(args.k, reports)
     rows, med = [], {}
-    for c in cases:
-        print(f"running {c['name']} ...", file=sys.stderr, flush=True)
-        ts = time_case(c, args.repeat)
-        m = statistics.median(ts)
-        med[c["name"]] = m
-        rows.append((c, m, min(ts), len(ts)))
+    for group in _groups(cases):
+        names = ", ".join(c["name"] for c in group)
+        print(f"running {names} ...", file=sys.stderr, flush=True)
+        times = ([time_case(group[0], args.repeat)] if len(group) == 1
+                 else time_group(group, args.repeat))
+        for c, ts in zip(group, times, strict=True):
+            m = statistics.median(ts)
+            med[c["name"]] = m
+            rows.append((c, m, min(ts), len(ts)))
     print("\n| case | median [s] | min [s] | runs | target [s] | within target "
           "| speed-up: baseline median / this median |")
     print("|---|---:|---:|---:|---:|:---:|---|")

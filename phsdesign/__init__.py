@@ -229,8 +229,11 @@ def main():
         pass
     # the process ends here. The interpreter's shut-down would walk every object in one
     # last collection (0.03 s with numpy, scipy and typer loaded) only to free what the
-    # exit frees anyway; frozen, they are left out of it. Every result is written and
-    # closed by now, and atexit handlers and weakref finalizers run as before.
+    # exit frees anyway; frozen, they are left out of it. That collection would also run
+    # the __del__ of garbage caught in reference cycles, which nothing here relies on:
+    # every result is written, closed and renamed by now (phsdesign.folders: mkstemp
+    # and mkdtemp, removed explicitly), and atexit handlers and weakref.finalize
+    # callbacks run as before. A command that leaves such an object has to close it.
     import gc
 
     gc.freeze()

@@ -110,8 +110,8 @@ def save_mat(path, arrays: dict) -> Path:
 
 def render_png(fig, dpi: int = 130) -> bytes:
     """A matplotlib Figure drawn (Agg) and encoded as PNG, in memory
-    (:func:`phsdesign.plots.common.render_png`)."""
-    from .plots.common import render_png
+    (:func:`phsdesign.plots.render_png`)."""
+    from .plots import render_png
 
     return render_png(fig, dpi)
 
@@ -215,14 +215,20 @@ def installed_version(name: str, listings: dict | None = None) -> str | None:
     First the ``Version`` field of the first ``<name>-<version>.dist-info`` on
     ``sys.path`` (the one importlib.metadata finds first: it searches the same
     directories in the same order), read directly: importing importlib.metadata (email,
-    zipfile, csv) and its lookups cost a command 0.03-0.05 s. Anything else (an egg, a
-    zip archive on the path, no or an unreadable dist-info) is left to
-    importlib.metadata. ``listings``: {directory: its entries}, filled and reused by
+    zipfile, csv) and its lookups cost a command 0.03-0.05 s; scipy imports it anyway,
+    the lookups of the 7 packages alone cost 0.01 s. Anything else (an egg, a zip
+    archive on the path, no or an unreadable dist-info, a distribution finder on
+    ``sys.meta_path`` besides the path finder, which importlib.metadata asks first) is
+    left to importlib.metadata. ``listings``: {directory: its entries}, filled and reused by
     the caller's calls."""
     listings = {} if listings is None else listings
+    if _other_distribution_finders():
+        return _metadata_version(name)
     want = re.sub(r"[-_.]+", "_", name).lower()
     for entry in sys.path:
         root = entry or "."
+        if root.lower().endswith(".egg"):  # an unzipped egg: its EGG-INFO is importlib's
+            return _metadata_version(name)
         if not os.path.isdir(root):
             if os.path.exists(root):  # a zip archive: importlib.metadata reads those
                 return _metadata_version(name)
@@ -252,6 +258,15 @@ def installed_version(name: str, listings: dict | None = None) -> str | None:
                     pass
             return _metadata_version(name)  # the first match is not a plain dist-info
     return _metadata_version(name)
+
+
+def _other_distribution_finders() -> bool:
+    """Whether ``sys.meta_path`` holds a finder of distributions besides the standard
+    path finder (a zipapp's or a frozen application's importer, a vendoring shim)."""
+    from importlib.machinery import PathFinder
+
+    return any(hasattr(f, "find_distributions") and f is not PathFinder
+               for f in sys.meta_path)
 
 
 def _metadata_version(name: str) -> str | None:

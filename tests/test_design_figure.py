@@ -11,6 +11,7 @@ wait is for an event; :data:`HANG_S` only stops a hung run from hanging the suit
 
 from __future__ import annotations
 
+import gc
 import io
 import json
 import os
@@ -158,6 +159,55 @@ def test_a_worker_left_unused_is_killed_and_reaped():
     assert w.pid is None
     with pytest.raises(ChildProcessError):
         os.waitpid(pid, 0)
+
+
+@linux
+@needs_fork
+def test_prestart_take_discard_leave_no_child_and_no_frozen_objects():
+    """The worker phsdesign.main starts at the entry: taken by the command and closed by
+    its block, or never taken (a usage error), or hit by a Ctrl-C between take() and
+    the block's __enter__ (where Python 3.11+ can raise a signal: imitated here by a
+    trace function raising at that call). Each time no child is left, and the objects
+    frozen at the fork are unfrozen."""
+    assert gc.get_freeze_count() == 0
+    enter = worker.FigureWorker.__enter__.__code__
+
+    def ctrl_c_at_enter(frame, event, arg):
+        if event == "call" and frame.f_code is enter:
+            raise KeyboardInterrupt
+        return None
+
+    for case in ("taken", "not taken", "Ctrl-C before the block"):
+        worker.prestart(["design", "configs/beam.yaml"])
+        pid = worker._prestarted.pid
+        assert _alive(pid) and gc.get_freeze_count() > 0
+        try:
+            if case == "taken":
+                with worker.take() as w:
+                    assert w.pid == pid
+            elif case == "Ctrl-C before the block":
+                with pytest.raises(KeyboardInterrupt):
+                    sys.settrace(ctrl_c_at_enter)
+                    try:
+                        with worker.take():
+                            pass
+                    finally:
+                        sys.settrace(None)
+        finally:
+            worker.discard()
+        assert not _alive(pid), case
+        with pytest.raises(ChildProcessError):
+            os.waitpid(pid, 0)
+        assert gc.get_freeze_count() == 0, case
+    assert worker.take(enabled=False).pid is None  # --no-plot, nothing pre-started
+
+
+def test_wants_figure_only_for_design_with_its_figure():
+    assert worker.wants_figure(["design", "c.yaml"])
+    assert worker.wants_figure(["--debug", "design", "c.yaml", "--out", "d"])
+    for args in (["design", "c.yaml", "--no-plot"], ["verify", "--nc", "200"],
+                 ["design", "--help"], ["--version"], []):
+        assert not worker.wants_figure(args), args
 
 
 @needs_fork

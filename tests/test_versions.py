@@ -82,3 +82,37 @@ def test_the_installed_packages_need_no_importlib_metadata(monkeypatch):
     monkeypatch.setattr(files, "_metadata_version", fail)
     got = files.package_versions()
     assert all(got[p] for p in ("numpy", "scipy", "pyyaml", "typer", "matplotlib"))
+
+
+def test_an_unzipped_egg_on_the_path_is_left_to_importlib_metadata(tmp_path, monkeypatch):
+    egg = tmp_path / "egged-1.0-py3.egg"
+    (egg / "EGG-INFO").mkdir(parents=True)
+    (egg / "EGG-INFO" / "PKG-INFO").write_text("Metadata-Version: 1.1\nName: egged\n"
+                                               "Version: 1.0\n")
+    later = tmp_path / "later"
+    _dist(later, "egged-2.0", "2.0")
+    monkeypatch.setattr(sys, "path", [str(egg), str(later), *sys.path])
+    assert files.installed_version("egged") == _reference("egged") == "1.0"
+
+
+def test_a_distribution_finder_before_the_path_is_asked_first(monkeypatch):
+    """A finder of distributions on sys.meta_path (a zipapp's, a vendoring shim's) is
+    what importlib.metadata asks first: so is it here."""
+    class Bundled(metadata.Distribution):
+        def read_text(self, filename):
+            if filename == "METADATA":
+                return "Metadata-Version: 2.1\nName: numpy\nVersion: 0.0+bundled\n"
+            return None
+
+        def locate_file(self, path):
+            return path
+
+    class Finder(metadata.DistributionFinder):
+        def find_spec(self, *args, **kwargs):
+            return None
+
+        def find_distributions(self, context=metadata.DistributionFinder.Context()):
+            return iter([Bundled()] if context.name == "numpy" else [])
+
+    monkeypatch.setattr(sys, "meta_path", [Finder(), *sys.meta_path])
+    assert files.installed_version("numpy") == _reference("numpy") == "0.0+bundled"

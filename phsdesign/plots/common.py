@@ -16,14 +16,8 @@ import matplotlib
 
 matplotlib.use("Agg")
 
-import io
-
 import numpy as np
 from matplotlib.figure import Figure
-
-#: zlib level of the PNG files: 1 encodes a figure in 2/3 of the time of Pillow's
-#: default 6 (21 ms against 29 ms for eigenvalues.png) for a file 10 % larger
-PNG_COMPRESS_LEVEL = 1
 
 STYLES = {
     "A": dict(marker="o", facecolors="none", edgecolors="0.35", s=28, label="λ(A)"),
@@ -33,13 +27,6 @@ STYLES = {
                 label="λ(Aₕ)"),
     "A_cl": dict(marker="x", color="tab:green", s=26, label="λ(A_cl)"),
 }
-
-
-def render_png(fig, dpi: int = 130) -> bytes:
-    """A Figure drawn (Agg) and encoded as PNG, in memory."""
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=dpi, pil_kwargs={"compress_level": PNG_COMPRESS_LEVEL})
-    return buf.getvalue()
 
 
 def fixed_margins(fig, left=0.75, right=0.15, bottom=0.5, top=0.35, wgap=0.0,

@@ -79,6 +79,7 @@ class FigureWorker:
         self._submitted = False
         self._started = False  # entered once (the pre-started worker is entered twice)
         self._froze = False  # this worker froze the collector's objects (gc.freeze)
+        self._closed = False
 
     def __enter__(self):
         if self.enabled and not self._started:
@@ -188,7 +189,8 @@ class FigureWorker:
         return (png, seconds) if status == "ok" else None
 
     def close(self):
-        """Kill the child if it still runs, reap it, close the pipes."""
+        """Kill the child if it still runs, reap it, close the pipes (again: nothing)."""
+        self._closed = True
         for name in ("_req", "_resp"):
             fd = getattr(self, name)
             if fd is not None:
@@ -233,7 +235,7 @@ def _child(req: int, resp: int, parent: int, dpi: int):
         from matplotlib.backends import backend_agg  # noqa: F401 (what savefig draws with)
 
         from .. import plots
-        from . import common  # matplotlib's figure machinery, the Agg backend
+        from . import common  # noqa: F401 (matplotlib's figure machinery, the Agg backend)
 
         data = _read_all(req)
         os.close(req)
@@ -241,7 +243,7 @@ def _child(req: int, resp: int, parent: int, dpi: int):
             name, args = pickle.loads(data)
             t0 = time.perf_counter()
             try:
-                png = common.render_png(getattr(plots, name)(*args), dpi=dpi)
+                png = plots.render_png(getattr(plots, name)(*args), dpi=dpi)
                 msg = ("ok", png, time.perf_counter() - t0)
             except Exception as exc:  # the parent draws it and sees it
                 msg = ("error", f"{type(exc).__name__}: {exc}", 0.0)
@@ -339,26 +341,28 @@ def prestart(args) -> None:
         return
     import numpy  # noqa: F401 (shared by parent and child: imported once, before the fork)
 
-    w = FigureWorker()
+    w = _prestarted = FigureWorker()  # registered first: discard() ends it on every path
     w.__enter__()
-    _prestarted = w
 
 
 def take(enabled: bool = True) -> FigureWorker:
-    """The worker :func:`prestart` started, if any (ended, and a new disabled one
-    returned, when ``enabled`` is False), else a new ``FigureWorker(enabled)``. Use it
-    as ``with take(...) as w:``; the block's end closes it either way."""
-    global _prestarted
-    w, _prestarted = _prestarted, None
-    if w is not None:
-        if enabled:
-            return w
-        w.close()
+    """The worker :func:`prestart` started, if any and not closed (ended, and a new
+    disabled one returned, when ``enabled`` is False), else a new
+    ``FigureWorker(enabled)``. Use it as ``with take(...) as w:``; the block's end
+    closes it either way. The pre-started one stays registered, so that :func:`discard`
+    (in :func:`phsdesign.main`'s ``finally``) ends it also when a Ctrl-C comes between
+    this return and the ``with`` block's entry (from Python 3.11 on, a signal can be
+    raised there, before ``__enter__``'s body)."""
+    w = _prestarted
+    if w is not None and enabled and not w._closed:
+        return w
+    discard()
     return FigureWorker(enabled=enabled)
 
 
 def discard() -> None:
-    """End the pre-started worker that no command took."""
+    """End the pre-started worker: the one no command took, or a taken one that a
+    Ctrl-C kept from its ``with`` block (closing a closed worker does nothing)."""
     global _prestarted
     w, _prestarted = _prestarted, None
     if w is not None:
