@@ -274,7 +274,9 @@ def _metadata_version(name: str) -> str | None:
 
     try:
         return metadata.version(name)
-    except metadata.PackageNotFoundError:
+    except Exception:  # not installed, or its metadata unreadable (a dist-info without
+        # METADATA: None from the standard library, an error from the backport
+        # importlib_metadata once imported, whose finder then comes first)
         return None
 
 

@@ -51,10 +51,13 @@ def test_the_first_distribution_on_the_path_wins(tmp_path, monkeypatch):
     _dist(first, "eggy-2.0", "2.0", kind="egg-info")
     monkeypatch.setattr(sys, "path", [str(tmp_path / "missing"), str(first), str(second),
                                       *sys.path])
-    for name in ("fake-pkg", "Fake.Pkg", "fake_pkg", "only-second", "broken", "eggy",
-                 "numpy", "absent-xyz"):
+    for name in ("fake-pkg", "Fake.Pkg", "fake_pkg", "only-second", "eggy", "numpy",
+                 "absent-xyz"):
         assert files.installed_version(name) == _reference(name), name
     assert files.installed_version("fake-pkg") == "1.2.3"
+    # no version to read: None (the standard library's answer; the backport
+    # importlib_metadata, when some import has installed its finder, raises instead)
+    assert files.installed_version("broken") is None
 
 
 def test_a_zip_on_the_path_is_left_to_importlib_metadata(tmp_path, monkeypatch):
@@ -82,6 +85,17 @@ def test_the_installed_packages_need_no_importlib_metadata(monkeypatch):
     monkeypatch.setattr(files, "_metadata_version", fail)
     got = files.package_versions()
     assert all(got[p] for p in ("numpy", "scipy", "pyyaml", "typer", "matplotlib"))
+
+
+def test_the_backports_finder_changes_no_answer(tmp_path, monkeypatch):
+    """importlib_metadata (the backport) puts its own finder first on sys.meta_path when
+    imported (some test dependencies import it): then importlib.metadata answers."""
+    backport = pytest.importorskip("importlib_metadata")
+    finders = [f for f in sys.meta_path if type(f).__module__.startswith(
+        "importlib_metadata")] or [backport.MetadataPathFinder()]
+    monkeypatch.setattr(sys, "meta_path", [*finders, *sys.meta_path])
+    for name in files.PACKAGES:
+        assert files.installed_version(name) == _reference(name), name
 
 
 def test_an_unzipped_egg_on_the_path_is_left_to_importlib_metadata(tmp_path, monkeypatch):
