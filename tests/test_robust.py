@@ -146,3 +146,30 @@ def test_cli_bad_input(beam1, tmp_path, monkeypatch, args, needle):
     assert res.exit_code == 2, res.stdout
     lines = [x for x in res.stderr.splitlines() if x.strip()]
     assert len(lines) == 1 and needle in lines[0]
+
+
+def test_interrupted_run_keeps_samples_stored_but_not_collected(beam1, tmp_path,
+                                                                monkeypatch):
+    """Ctrl-C after workers stored samples whose results had not reached the parent
+    (under load: every one): robust.json and robust.csv list them, read back from
+    points/, as a finished run would."""
+    import phsdesign.batch.robust as B
+    from phsdesign.batch.executor import Interrupted
+
+    spec = R.RobustSpec(samples=4, spread=0.2, n_c=60, seed=3)
+    whole = run_robust(beam1, spec, tmp_path / "whole", jobs=1, progress=False)
+
+    def lost(func, args, **kw):
+        for a in args[:2]:
+            func(*a)
+        raise Interrupted([None] * len(args), [])
+
+    monkeypatch.setattr(B, "run_tasks", lost)
+    out = tmp_path / "r"
+    with pytest.raises(KeyboardInterrupt) as info:
+        run_robust(beam1, spec, out, jobs=1, progress=False)
+    js = json.loads((out / "robust.json").read_text())
+    assert js["complete"] is False and js["samples_done"] == 2
+    assert info.value.result.samples == whole.samples[:2]
+    rows = list(csv.DictReader((out / "robust.csv").open()))
+    assert sorted({int(r["sample"]) for r in rows}) == [0, 1]

@@ -8,6 +8,7 @@ sweep must report.
 
 import csv
 import json
+import os
 
 import numpy as np
 import pytest
@@ -168,3 +169,38 @@ def test_results_outside_the_design_folder_get_its_config(tmp_path):
     V.write_result(V.verify(tmp_path / "d", 24), tmp_path / "v", plot=False)
     assert phsdesign.load_config(tmp_path / "v" / "config.yaml") == phsdesign.load_config(
         tmp_path / "d" / "config.yaml")
+
+
+def _lost_results(n_done):
+    """A run_tasks whose first ``n_done`` tasks finish (each stores its point, as in a
+    worker) but whose results never reach the caller before the Ctrl-C: what happens
+    under load when the workers are terminated before the parent collected them."""
+    from phsdesign.batch.executor import Interrupted
+
+    def run_tasks(func, args, **kw):
+        for a in args[:n_done]:
+            func(*a)
+        raise Interrupted([None] * len(args), [])
+    return run_tasks
+
+
+@pytest.mark.parametrize("force", [False, True])
+def test_interrupted_sweep_lists_points_stored_but_not_collected(tmp_path, monkeypatch,
+                                                                  force):
+    base = tmp_path / "b.yaml"
+    base.write_text(BEAM.read_text().replace("n_c: 80", f"n_c: {NC}"))
+    out = tmp_path / "o"
+    spec = sweep_mod.SweepSpec(config=base, grid={"design.R_c": [1.0, 2.0, 4.0]})
+    if force:  # stale points of an earlier run of all three: not this run's results
+        sweep_mod.run_sweep(spec, out, jobs=1, progress=False)
+        for p in (out / "points").glob("*.json"):
+            os.utime(p, (1e9, 1e9))
+    monkeypatch.setattr(sweep_mod, "run_tasks", _lost_results(2))
+    with pytest.raises(KeyboardInterrupt):
+        sweep_mod.run_sweep(spec, out, jobs=1, progress=False, force=force)
+    rows = list(csv.DictReader((out / "sweep.csv").open()))
+    js = json.loads((out / "sweep.json").read_text())
+    assert js["complete"] is False
+    assert [float(r["design.R_c"]) for r in rows] == [1.0, 2.0]  # the two that ran
+    assert [p["skipped"] for p in js["points"]] == [False, False]
+    assert all(r["status"] == "ok" for r in rows)

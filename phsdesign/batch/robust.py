@@ -9,7 +9,8 @@ reuses the ones already done.
 
 Ctrl-C (SIGINT) stops the run at once (:mod:`phsdesign.batch.executor`: pending samples
 cancelled, running workers terminated); the samples that finished are in ``points/``
-(each written when it finished) and, when there is at least one, in robust.csv and
+(each written when it finished; one whose result had not reached this process yet is
+read back from there) and, when there is at least one, in robust.csv and
 robust.json (``"complete": false``, ``samples_done``; no robust.png, a stale one is
 removed); then the KeyboardInterrupt goes on (the CLI exits 130). A re-run resumes.
 """
@@ -52,15 +53,8 @@ def _task(cfg, spec, i, controllers, design_cfg, points_dir, key, force, expect=
     model, when there is one, is rebuilt from its config (``design_cfg``): plant objects
     hold callables and do not pickle."""
     target = Path(points_dir) / f"{key}.json"
-    if target.exists() and not force:
-        try:
-            done = json.loads(target.read_text())
-            # a point stored before rows had a domain holds max Re z of a sampled-data
-            # loop as its abscissa: redo it
-            if all("domain" in r for r in done["rows"]):
-                return done
-        except (OSError, ValueError, KeyError, TypeError):
-            pass  # unreadable: redo
+    if not force and (done := _read_point(target)) is not None:
+        return done
     from .. import files as io
 
     sample = R.draw(cfg, spec, i)
@@ -69,6 +63,21 @@ def _task(cfg, spec, i, controllers, design_cfg, points_dir, key, force, expect=
     res = {"sample": {k: v for k, v in sample.items() if k != "overrides"}, "rows": rows}
     io.save_point(target.parent.parent, target, res, expect)  # not into a re-design
     return res
+
+
+def _read_point(target: Path, since: float | None = None) -> dict | None:
+    """The sample stored at ``target``, or None: none, unreadable, of an older format
+    (a point stored before rows had a domain holds max Re z of a sampled-data loop as
+    its abscissa: redone), or (``since``: a time.time()) written before ``since``."""
+    try:
+        if since is not None and target.stat().st_mtime < since:
+            return None
+        done = json.loads(target.read_text())
+        if all("domain" in r for r in done["rows"]):
+            return done
+    except (OSError, ValueError, KeyError, TypeError):
+        pass
+    return None
 
 
 @dataclass
@@ -138,7 +147,7 @@ def run_robust(source, spec: R.RobustSpec, out, baseline=None, config=None, over
     from ..controller import check_ports
     from ..files import as_source
 
-    t0 = time.perf_counter()
+    t0, started = time.perf_counter(), time.time()
     src = as_source(source)
     cfg = plant_config(src, config, overrides)
     ctrl = src.controller
@@ -160,8 +169,9 @@ def run_robust(source, spec: R.RobustSpec, out, baseline=None, config=None, over
     design_cfg = src.config if src.design_model is not None else None
     # into a design folder this command loaded: points only while it is still that design
     expect = io._LOADED.get(str(out.resolve()), (None, None))[1]
-    args = [(cfg, spec, i, controllers, design_cfg, str(points),
-             _key(fps, cfg, spec, i), force, expect) for i in range(spec.samples)]
+    keys = [_key(fps, cfg, spec, i) for i in range(spec.samples)]
+    args = [(cfg, spec, i, controllers, design_cfg, str(points), keys[i], force, expect)
+            for i in range(spec.samples)]
     tick = progress if callable(progress) else None  # tick(number done)
 
     def result(res, complete=True):
@@ -174,7 +184,13 @@ def run_robust(source, spec: R.RobustSpec, out, baseline=None, config=None, over
         res = run_tasks(_task, args, jobs=jobs, executor=executor, scheduler=scheduler,
                         progress=tick)
     except Interrupted as exc:
-        done = [r for r in exc.partial if r is not None]
+        # a sample a worker finished and stored, whose result had not reached this
+        # process yet (its worker then terminated), is read back from its point: under
+        # load that can be every one. With --force, only points written by this run.
+        done = [r if r is not None else _read_point(points / f"{k}.json",
+                                                      started if force else None)
+                for r, k in zip(exc.partial, keys, strict=True)]
+        done = [r for r in done if r is not None]
         if done:
             exc.result = result(done, complete=False)
             write_robust(exc.result, out, plot=False)

@@ -10,7 +10,8 @@ them).
 
 Ctrl-C (SIGINT) stops the sweep at once (:mod:`phsdesign.batch.executor`: pending points
 cancelled, running workers terminated): sweep.csv and sweep.json are written with the
-points that finished, and only those, with ``"complete": false`` in sweep.json (no heat
+points that finished (one whose row had not reached this process yet is read back from
+``points/``), and only those, with ``"complete": false`` in sweep.json (no heat
 maps; stale ones are removed), and the KeyboardInterrupt goes on (the CLI exits 130).
 A re-run resumes from ``points/``.
 """
@@ -131,6 +132,47 @@ def validate_grid_keys(spec: SweepSpec):
 
 
 # ------------------------------------------------------------------ one point
+def _point_hash(cfg, verify_nc) -> str:
+    return config_mod.config_hash({"cfg": cfg, "verify_nc": verify_nc})
+
+
+def _read_row(target: Path, since: float | None = None) -> dict | None:
+    """The row stored at ``target``, or None: none, unreadable, an unexpected error
+    (which may be transient: memory, a killed worker; a failed assumption or an invalid
+    point is a result and is kept), or (``since``: a time.time()) written before it."""
+    import json
+
+    try:
+        if since is not None and target.stat().st_mtime < since:
+            return None
+        old = json.loads(target.read_text())
+        if isinstance(old, dict) and old.get("status") != "error":
+            return old
+    except (OSError, ValueError):
+        pass
+    return None
+
+
+def _finished_row(config_path, overrides: dict, verify_nc, points_dir, force: bool,
+                  started: float) -> dict | None:
+    """The row of a point a worker finished and stored (read back from ``points_dir``),
+    or None. ``started``: the run's start (a time.time()): with ``force`` only a point
+    written since counts; one written before is a resumed one (``skipped``)."""
+    try:
+        cfg = config_mod.load_config(config_path, [(k.split("."), v)
+                                                   for k, v in overrides.items()])
+    except ConfigError:
+        return None
+    target = Path(points_dir) / f"{_point_hash(cfg, verify_nc)}.json"
+    row = _read_row(target, started if force else None)
+    if row is not None:
+        try:
+            row["skipped"] = target.stat().st_mtime < started
+        except OSError:
+            return None
+    return row
+
+
 def run_point(config_path: str, overrides: dict, verify_nc, points_dir: str,
               force: bool = False) -> dict:
     """Design (and verify) one grid point; never raises for a failed point.
@@ -149,20 +191,11 @@ def run_point(config_path: str, overrides: dict, verify_nc, points_dir: str,
     except ConfigError as exc:
         row.update(status="invalid", reason=str(exc), wall_time_s=time.perf_counter() - t0)
         return row
-    h = config_mod.config_hash({"cfg": cfg, "verify_nc": verify_nc})
+    h = _point_hash(cfg, verify_nc)
     target = Path(points_dir) / f"{h}.json"
-    if target.exists() and not force:
-        import json
-
-        try:
-            old = json.loads(target.read_text())
-            # an unexpected error may be transient (memory, a killed worker): redo it;
-            # a failed assumption or an invalid point is a result and is kept
-            if old.get("status") != "error":
-                old["skipped"] = True
-                return old
-        except (OSError, ValueError):
-            pass  # unreadable: redo the point
+    if not force and (old := _read_row(target)) is not None:
+        old["skipped"] = True
+        return old
     row["config_hash"] = h
     try:
         row.update(_evaluate(cfg, verify_nc))
@@ -286,13 +319,18 @@ def run_sweep(spec: SweepSpec, out, jobs: int | None = None, force: bool = False
     points_dir = io.make_subfolder(out / "points")
     pts = spec.points()
     args = [(str(spec.config), p, spec.verify_nc, str(points_dir), force) for p in pts]
-    t0 = time.perf_counter()
+    t0, started = time.perf_counter(), time.time()
     tick = progress if callable(progress) else None  # tick(number done)
     try:
         rows = run_tasks(run_point, args, jobs=jobs, executor=executor,
                          scheduler=scheduler, progress=tick)
     except Interrupted as exc:
-        res = SweepResult(spec=spec, rows=[r for r in exc.partial if r is not None],
+        # a point a worker finished and stored, whose row had not reached this process
+        # yet (its worker then terminated), is read back from points/ (under load that
+        # can be every one); with --force only points written by this run
+        rows = [r if r is not None else _finished_row(*a, started)
+                for r, a in zip(exc.partial, args, strict=True)]
+        res = SweepResult(spec=spec, rows=[r for r in rows if r is not None],
                           wall_time_s=time.perf_counter() - t0, complete=False)
         write_outputs(res, out, heatmaps=False)
         exc.result = res
