@@ -238,6 +238,32 @@ def test_sigint_while_the_document_is_written(runner, tmp_path, monkeypatch,
     assert phsdesign._process.interrupted  # the signal came, and was only noted
 
 
+def test_sigint_swallowed_by_an_optional_import_still_ends_in_130(runner, tmp_path,
+                                                                  monkeypatch):
+    """A SIGINT while an extension module initializes makes its import raise ImportError
+    (phsdesign._on_sigint notes that the interrupt came), and an optional import took
+    that for "not installed" and went on: the LQR by scipy, the design to its end, exit
+    0 and the interrupt lost (the flaky "0.3 s after numpy" case). Imitated here: the
+    import of slycot interrupted."""
+    import builtins
+
+    import phsdesign
+
+    real = builtins.__import__
+
+    def interrupted_import(name, *args, **kwargs):
+        if name == "slycot" or name.startswith("slycot."):
+            phsdesign._process.interrupted = True  # what _on_sigint does first
+            raise ImportError("initialization failed")
+        return real(name, *args, **kwargs)
+
+    monkeypatch.setattr(builtins, "__import__", interrupted_import)
+    r = invoke(runner, ["design", str(ROOT / "configs" / "beam.yaml"), "--set",
+                        "plant.n_c=16", "--no-plot", "--out", str(tmp_path / "d"),
+                        "--json"])
+    check_ending(r.exit_code, r.stdout, r.stderr, "design", 130, "interrupted")
+
+
 # ---------------------------------------------------------------- interrupts, the script
 @pytest.fixture(scope="module")
 def design_dir(tmp_path_factory, beam1):

@@ -152,6 +152,11 @@ def _run(fn, args, kwargs):
                 if pending:
                     raise KeyboardInterrupt
                 fn(*args, **kwargs)
+                if _process.interrupted:
+                    # a SIGINT that the work swallowed: an extension module interrupted
+                    # while it initializes raises ImportError, and an optional import
+                    # (slycot's) took that for "not installed" and went on
+                    raise KeyboardInterrupt
                 code = 0
             except typer.Exit as exc:
                 code = exc.exit_code
