@@ -190,13 +190,13 @@ def main():
     try:
         try:
             worker = None
-            if _command_of(args) == "design":
-                # its figure worker, forked now: before the command line's imports,
-                # which its child need not share (phsdesign.plots.worker)
-                from .plots import worker
-
-                worker.prestart(args)
             try:
+                if _command_of(args) == "design":
+                    # its figure worker, forked now: before the command line's imports,
+                    # which its child need not share (phsdesign.plots.worker)
+                    from .plots import worker
+
+                    worker.prestart(args)
                 from .cli import run
 
                 code = run(args)

@@ -76,6 +76,10 @@ def test_the_installed_packages_need_no_importlib_metadata(monkeypatch):
     (phsdesign itself may be found first as the egg-info of an editable install in the
     working directory, which is on sys.path here: that is importlib.metadata's.)"""
     real = files._metadata_version
+    # as in a command's process: no backport importlib_metadata finder, which an
+    # earlier test in this process may have installed (then importlib.metadata answers)
+    monkeypatch.setattr(sys, "meta_path", [f for f in sys.meta_path if not type(
+        f).__module__.startswith("importlib_metadata")])
 
     def fail(name):
         if name == "phsdesign":
