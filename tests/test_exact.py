@@ -23,6 +23,7 @@ import scipy.optimize
 from conftest import ROOT
 from typer.testing import CliRunner
 
+import phsdesign
 from phsdesign.analysis import exact as X
 from phsdesign.analysis import pde_spectrum as PS
 from phsdesign.analysis import zeros as Z
@@ -260,6 +261,42 @@ def test_argument_count_against_cosh():
     # zeros at j pi/2 inside, j 3pi/2 at 1e-7 below the top edge, 1e-6 from the left one
     c = Z.argument_count(logf, (-1e-6, 1.0, 1.0, 3 * np.pi / 2 + 1e-7))
     assert c.certified and c.count == 2
+
+
+def test_certify_stays_right_of_a_pole_and_leaves_out_roots_beyond_it():
+    """A meromorphic f with a pole at s = -1/tau (a Kelvin-Voigt plant's chi) and a
+    spurious root far beyond it among the known ones (a refined model's overdamped
+    mode, Muller's seed): without re_min the rectangle reaches past the pole, where
+    the argument principle counts zeros minus poles; with it, the region ends at
+    re_min, the roots in it are certified and the spurious one is left out."""
+    zeros = np.array([-3.0 + 40.0j, -8.0 + 95.0j, -20.0 + 160.0j])
+    pole = -1.0e4  # -1/tau
+    far = -5.0e4 + 30.0j
+
+    def logf(s):
+        s = np.asarray(s, complex)
+        return (np.log(s[:, None] - zeros[None, :]).sum(axis=1)
+                + np.log(s[:, None] - np.conj(zeros)[None, :]).sum(axis=1)
+                - np.log(s - pole))
+
+    w_max, known = 200.0, np.concatenate([zeros, [far]])
+    _, counts, found = PS.certify(logf, known, w_max, reseed=False)
+    assert min(c.rect[0] for c in counts) < pole  # past the pole: not a count of zeros
+    assert not all(c.certified and c.count == f for c, f in zip(counts, found, strict=True))
+    re_min = 0.5 * pole
+    assert PS.left_of(known, re_min, w_max) == 1
+    roots, counts, found = PS.certify(logf, known, w_max, reseed=False, re_min=re_min)
+    assert all(c.rect[0] >= re_min for c in counts)
+    assert all(c.certified and c.count == f for c, f in zip(counts, found, strict=True))
+    np.testing.assert_allclose(np.sort_complex(roots), np.sort_complex(zeros))
+
+
+def test_analytic_left_is_half_way_to_the_nearest_kelvin_voigt_pole():
+    cfg = phsdesign.load_config(ROOT / "configs" / "beam.yaml", [
+        "plant.damping.kelvin_voigt.shear=1e-7", "plant.damping.kelvin_voigt.bending=4e-7"])
+    assert PS.analytic_left(exact_plant(cfg)) == pytest.approx(-0.5 / 4e-7, rel=1e-12)
+    assert PS.analytic_left(exact_plant(phsdesign.load_config(
+        ROOT / "configs" / "beam.yaml"))) is None
 
 
 # ------------------------------------------------------------------ closed loop

@@ -170,6 +170,10 @@ class ZeroSet:
     #: how many of ``roots`` are exactly 0 (listed first): :meth:`~phsdesign.plant.
     #: exact.ExactPlant.zero_order`
     zeros: int = 0
+    #: the left end of the region (:func:`analytic_left`), or None; how many roots the
+    #: search found left of it, beyond the region, and left out
+    re_min: float | None = None
+    left_out: int = 0
 
     @property
     def certified(self) -> bool:
@@ -189,7 +193,9 @@ class ZeroSet:
                 "certified": self.certified, "region": self.region,
                 "rectangles": [{**c.summary(), "found": f}
                                for c, f in zip(self.counts, self.found, strict=False)],
-                "zero_roots": int(self.zeros), "seconds": self.seconds}
+                "zero_roots": int(self.zeros), "seconds": self.seconds,
+                **({"left_of_region": {"re_min": self.re_min, "roots": self.left_out}}
+                   if self.re_min is not None else {})}
 
 
 def _rectangles(roots, w_max, re_lo, re_hi):
@@ -286,7 +292,7 @@ def axis_strip(im):
 
 
 def certify(logf, roots, w_max, rate=None, reseed=True, re_lo=None, re_hi=None,
-            rounds: int = 3, logf_for=None, zeros: int = 0, strip=None):
+            rounds: int = 3, logf_for=None, zeros: int = 0, strip=None, re_min=None):
     """Counts on rectangles along the band; where a count exceeds the roots found, a
     deflated Muller search (:func:`deflated_search`) looks for the missing ones.
 
@@ -300,9 +306,18 @@ def certify(logf, roots, w_max, rate=None, reseed=True, re_lo=None, re_hi=None,
     lead the returned roots (``roots`` itself holds the others).
 
     ``strip(y0, y1)``, when given, is the (re_lo, re_hi) of the rectangle from Im y0 to
-    y1 instead of the common ones (roots on the axis: :func:`axis_strip`)."""
+    y1 instead of the common ones (roots on the axis: :func:`axis_strip`).
+
+    ``re_min``, when given, is the left end of the region where ``logf`` is analytic
+    (:func:`analytic_left`: a Kelvin-Voigt plant's chi has a pole at s = -1/tau): no
+    rectangle reaches past it, and roots left of it are left out of the result (Muller
+    seeded by a refined model's overdamped modes lands there, at -8e8 for a tapered
+    beam with tau = 1e-7 s: a rectangle out to there crossed the pole, and its 1e9-long
+    edges took 1e5 samples each). :func:`left_of` counts them."""
     roots = np.asarray(roots, complex)
     roots = roots[roots != 0]
+    if re_min is not None:
+        roots = roots[roots.real > re_min]
     at0 = np.zeros(int(zeros), complex)
 
     def with0(r):
@@ -315,7 +330,10 @@ def certify(logf, roots, w_max, rate=None, reseed=True, re_lo=None, re_hi=None,
         re_lo = 1.3 * min(mn, 0.0) - 0.005 * scale
     if re_hi is None:
         re_hi = 0.005 * scale
-    re_lo = _edge_clear(band, re_lo, abs(re_lo) + 0.005 * scale, -1.0)
+    if re_min is not None and re_lo < re_min:  # clear of the roots towards the right
+        re_lo = _edge_clear(band, re_min, 0.1 * abs(re_min), 1.0)
+    else:
+        re_lo = _edge_clear(band, re_lo, abs(re_lo) + 0.005 * scale, -1.0)
     for again in range(rounds + 1):
         band = with0(roots[(roots.imag >= 0) & (roots.imag <= w_max)])
         rects, eta = _rectangles(band, w_max, re_lo, re_hi)
@@ -344,6 +362,23 @@ def certify(logf, roots, w_max, rate=None, reseed=True, re_lo=None, re_hi=None,
     band = roots[(roots.imag >= 0) & (roots.imag <= w_max)]
     band = with0(band[np.argsort(band.imag, kind="stable")])
     return band, counts, found
+
+
+def analytic_left(P) -> float | None:
+    """Half way from 0 to the nearest Kelvin-Voigt singularity s = -1/tau of ``P``
+    (``exact`` requires 1/tau above twice the band), or None without one: the left end
+    of the counting rectangles (:func:`certify`)."""
+    sing = P.singularities()
+    return 0.5 * max(sing) if sing else None
+
+
+def left_of(roots, re_min, w_max) -> int:
+    """How many of ``roots`` in the band lie left of ``re_min`` (left out by
+    :func:`certify`)."""
+    if re_min is None:
+        return 0
+    r = np.asarray(roots, complex)
+    return int(np.sum((r.real <= re_min) & (r.imag >= 0) & (r.imag <= w_max)))
 
 
 def _near_roots_rate(rate, roots, rect):
@@ -757,10 +792,15 @@ def _closed_loop_poles(P, ctrl, w_max, seeds, open_loop, eig) -> ZeroSet:
     if np.any(ol == 0):  # the open loop's zeros at 0 (rigid motions): just left of 0
         sd = np.concatenate([sd, -1e-3 * w_max * (1.0 + np.arange(int(np.sum(ol == 0))))
                              + 1e-6j * w_max])
+    re_min = analytic_left(P)
+    if re_min is not None:  # seeds past the Kelvin-Voigt pole: overdamped model modes
+        sd = sd[sd.real > re_min]
     roots = _refine(_deflated(logf, k0), sd, w_max)
+    outside = left_of(roots, re_min, w_max)
     roots, counts, found = certify(logf, roots, w_max, rate=_with_zeros(rate, k0),
                                    logf_for=_segments_for(
-        P, w_max, seg, lambda K: (lambda s: P.log_char_closed(s, fr, lam_c, K))), zeros=k0)
+        P, w_max, seg, lambda K: (lambda s: P.log_char_closed(s, fr, lam_c, K))), zeros=k0,
+                                   re_min=re_min)
     method = "Muller from refined closed loops, exact open-loop roots and controller poles"
     _stage("round-off estimate")
     P2 = P.with_split(2)
@@ -770,7 +810,8 @@ def _closed_loop_poles(P, ctrl, w_max, seeds, open_loop, eig) -> ZeroSet:
                                                     None if seg is None else 2 * seg),
                        roots[nz])
     return ZeroSet(roots, counts, found, w_max, method, est, time.perf_counter() - t0,
-                   zeros=int(np.count_nonzero(roots == 0)))
+                   zeros=int(np.count_nonzero(roots == 0)), re_min=re_min,
+                   left_out=outside)
 
 
 def closed_zero_order(P: ExactPlant, ctrl: Controller, fr, lam_c) -> int:
