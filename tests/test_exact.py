@@ -289,6 +289,19 @@ def test_certify_stays_right_of_a_pole_and_leaves_out_roots_beyond_it():
     assert all(c.rect[0] >= re_min for c in counts)
     assert all(c.certified and c.count == f for c, f in zip(counts, found, strict=True))
     np.testing.assert_allclose(np.sort_complex(roots), np.sort_complex(zeros))
+    # a root of the region near its end: the left edge the roots alone would give
+    # (1.3 x the leftmost) lies past re_min; it is held at re_min, the root inside
+    near_end = np.concatenate([zeros, [0.9 * re_min + 60.0j]])
+
+    def logf2(s):
+        s = np.asarray(s, complex)
+        return logf(s) + np.log(s - near_end[-1]) + np.log(s - np.conj(near_end[-1]))
+
+    roots, counts, found = PS.certify(logf2, near_end, w_max, reseed=False, re_min=re_min)
+    assert 1.3 * near_end.real.min() < re_min
+    assert min(c.rect[0] for c in counts) >= re_min
+    assert all(c.certified and c.count == f for c, f in zip(counts, found, strict=True))
+    np.testing.assert_allclose(np.sort_complex(roots), np.sort_complex(near_end))
 
 
 def test_analytic_left_is_half_way_to_the_nearest_kelvin_voigt_pole():

@@ -238,8 +238,10 @@ def test_sigint_while_the_document_is_written(runner, tmp_path, monkeypatch,
     assert phsdesign._process.interrupted  # the signal came, and was only noted
 
 
+@pytest.mark.parametrize("command", ["design", "verify"])
 def test_sigint_swallowed_by_an_optional_import_still_ends_in_130(runner, tmp_path,
-                                                                  monkeypatch):
+                                                                  monkeypatch, command,
+                                                                  design_dir):
     """A SIGINT while an extension module initializes makes its import raise ImportError
     (phsdesign._on_sigint notes that the interrupt came), and an optional import took
     that for "not installed" and went on: the LQR by scipy, the design to its end, exit
@@ -257,11 +259,15 @@ def test_sigint_swallowed_by_an_optional_import_still_ends_in_130(runner, tmp_pa
             raise ImportError("initialization failed")
         return real(name, *args, **kwargs)
 
+    monkeypatch.chdir(tmp_path)  # results/.latest_design is written here, if at all
     monkeypatch.setattr(builtins, "__import__", interrupted_import)
-    r = invoke(runner, ["design", str(ROOT / "configs" / "beam.yaml"), "--set",
-                        "plant.n_c=16", "--no-plot", "--out", str(tmp_path / "d"),
-                        "--json"])
-    check_ending(r.exit_code, r.stdout, r.stderr, "design", 130, "interrupted")
+    args = {"design": ["design", str(ROOT / "configs" / "beam.yaml"), "--set",
+                       "plant.n_c=16", "--no-plot", "--out", str(tmp_path / "d")],
+            # verify ends by its status (typer.Exit), not by returning
+            "verify": ["verify", str(design_dir), "--nc", "40", "--no-plot", "--out",
+                       str(tmp_path / "v")]}[command]
+    r = invoke(runner, [*args, "--json"])
+    check_ending(r.exit_code, r.stdout, r.stderr, command, 130, "interrupted")
 
 
 # ---------------------------------------------------------------- interrupts, the script

@@ -204,3 +204,58 @@ def test_interrupted_sweep_lists_points_stored_but_not_collected(tmp_path, monke
     assert [float(r["design.R_c"]) for r in rows] == [1.0, 2.0]  # the two that ran
     assert [p["skipped"] for p in js["points"]] == [False, False]
     assert all(r["status"] == "ok" for r in rows)
+
+
+def test_interrupted_sweep_keeps_this_runs_errors_and_marks_resumed_points(tmp_path,
+                                                                           monkeypatch):
+    """Read back after a Ctrl-C: a point that this run recorded as an error is listed
+    as the collected row would be; a point stored by an earlier run (what a resume
+    reads) is listed as skipped."""
+    base = tmp_path / "b.yaml"
+    base.write_text(BEAM.read_text().replace("n_c: 80", f"n_c: {NC}"))
+    out = tmp_path / "o"
+    sweep_mod.run_sweep(sweep_mod.SweepSpec(config=base, grid={"design.R_c": [1.0]}),
+                        out, jobs=1, progress=False)
+    real = sweep_mod._evaluate
+
+    def evaluate(cfg, verify_nc):
+        if cfg["design"]["R_c"] == 2.0:
+            raise RuntimeError("a numerical library failed")
+        return real(cfg, verify_nc)
+
+    monkeypatch.setattr(sweep_mod, "_evaluate", evaluate)
+    monkeypatch.setattr(sweep_mod, "run_tasks", _lost_results(2))
+    spec = sweep_mod.SweepSpec(config=base, grid={"design.R_c": [1.0, 2.0, 4.0]})
+    with pytest.raises(KeyboardInterrupt):
+        sweep_mod.run_sweep(spec, out, jobs=1, progress=False)
+    js = json.loads((out / "sweep.json").read_text())
+    assert [p["params"]["design.R_c"] for p in js["points"]] == [1.0, 2.0]
+    assert [p["status"] for p in js["points"]] == ["ok", "error"]
+    assert [p["skipped"] for p in js["points"]] == [True, False]
+
+
+def test_written_since_compares_the_file_systems_records_not_clocks(tmp_path):
+    from phsdesign.batch.executor import snapshot, written_since
+    from phsdesign.files import save_json
+
+    old, kept = tmp_path / "old.json", tmp_path / "kept.json"
+    save_json(old, {"a": 1})
+    save_json(kept, {"b": 1})
+    st = old.stat()
+    before = snapshot(tmp_path)
+    save_json(old, {"a": 2})  # an atomic rewrite: a new inode
+    os.utime(old, ns=(st.st_atime_ns, st.st_mtime_ns))  # a clock that did not move
+    new = tmp_path / "new.json"
+    save_json(new, {"c": 1})
+    os.utime(new, (1e9, 1e9))  # a clock far behind
+    assert written_since(old, before) and written_since(new, before)
+    assert not written_since(kept, before)
+    assert not written_since(tmp_path / "absent.json", before)
+
+
+def test_only_the_started_tasks_are_read_back():
+    from phsdesign.batch.executor import Interrupted, recovered
+
+    assert recovered(Interrupted([1, None, None, None], [0], started=[1, 2])) == [1, 2]
+    assert recovered(Interrupted([1, None, 3, None], [0, 2], started=None)) == [1, 3]
+    assert recovered(Interrupted([1, 2, None], [0, 1], started=[1])) == []

@@ -332,6 +332,7 @@ def certify(logf, roots, w_max, rate=None, reseed=True, re_lo=None, re_hi=None,
         re_hi = 0.005 * scale
     if re_min is not None and re_lo < re_min:  # clear of the roots towards the right
         re_lo = _edge_clear(band, re_min, 0.1 * abs(re_min), 1.0)
+        roots = roots[roots.real > re_lo]  # those it passed are outside the region too
     else:
         re_lo = _edge_clear(band, re_lo, abs(re_lo) + 0.005 * scale, -1.0)
     for again in range(rounds + 1):
@@ -795,12 +796,14 @@ def _closed_loop_poles(P, ctrl, w_max, seeds, open_loop, eig) -> ZeroSet:
     re_min = analytic_left(P)
     if re_min is not None:  # seeds past the Kelvin-Voigt pole: overdamped model modes
         sd = sd[sd.real > re_min]
-    roots = _refine(_deflated(logf, k0), sd, w_max)
-    outside = left_of(roots, re_min, w_max)
-    roots, counts, found = certify(logf, roots, w_max, rate=_with_zeros(rate, k0),
+    searched = _refine(_deflated(logf, k0), sd, w_max)
+    roots, counts, found = certify(logf, searched, w_max, rate=_with_zeros(rate, k0),
                                    logf_for=_segments_for(
         P, w_max, seg, lambda K: (lambda s: P.log_char_closed(s, fr, lam_c, K))), zeros=k0,
                                    re_min=re_min)
+    # found by the search, left of the region's left edge, and so left out
+    outside = left_of(searched, min(c.rect[0] for c in counts) if counts else re_min,
+                      w_max) if re_min is not None else 0
     method = "Muller from refined closed loops, exact open-loop roots and controller poles"
     _stage("round-off estimate")
     P2 = P.with_split(2)
@@ -923,7 +926,9 @@ def pde_loop_summary(cl: ZeroSet, decay: dict | None, lowest: int = 10) -> dict:
             "abscissa_error_estimate": est,
             "abscissa_bound": abscissa_bound(cl) if r.size else None,
             "stable_in_band": bool(cl.certified and abscissa_bound(cl) < 0),
-            "decay_law": decay, "seconds": cl.seconds}
+            "decay_law": decay, "seconds": cl.seconds,
+            **({"left_of_region": {"re_min": cl.re_min, "roots": cl.left_out}}
+               if cl.re_min is not None else {})}
 
 
 # ------------------------------------------------------------------ cost of the spectra

@@ -56,11 +56,15 @@ _PR_SET_PDEATHSIG = 1  # <linux/prctl.h>
 
 class Interrupted(KeyboardInterrupt):
     """Ctrl-C during :func:`run_tasks`. ``partial``: the results in the order of the
-    tasks, None where a task did not finish; ``finished``: the indices that did."""
+    tasks, None where a task did not finish; ``finished``: the indices that did;
+    ``started``: the indices of the tasks that were running (in a worker, or in this
+    process) and whose results did not arrive: one of them may have finished its work,
+    and stored it, just before the end (None: not known, any task may have)."""
 
-    def __init__(self, partial, finished):
+    def __init__(self, partial, finished, started=None):
         self.partial = list(partial)
         self.finished = sorted(finished)
+        self.started = None if started is None else sorted(started)
         super().__init__(f"interrupted after {len(self.finished)} of "
                          f"{len(self.partial)} tasks")
 
@@ -107,7 +111,7 @@ def run_tasks(func, args, jobs: int | None = None, executor: str = "process",
                 n = i + 1
                 tick(n)
         except KeyboardInterrupt:
-            raise Interrupted(out, range(n)) from None
+            raise Interrupted(out, range(n), [n] if n < len(args) else []) from None
         return out
     return _run_pool(func, args, jobs, tick)
 
@@ -160,7 +164,9 @@ def _run_pool(func, args, jobs, tick) -> list:
             if i not in done and f.done() and not f.cancelled() and f.exception() is None:
                 out[i] = f.result()
                 done.add(i)
-        raise Interrupted(out, done) from None
+        # the ones a worker had taken (not cancelled): at most a few per worker
+        started = [i for f, i in futs.items() if i not in done and not f.cancelled()]
+        raise Interrupted(out, done, started) from None
     except BaseException:
         _stop_pool(ex)
         raise
@@ -193,6 +199,38 @@ def _stop_pool(ex):
         manager.join(KILL_AFTER_S)
     for p in procs:
         p.join(KILL_AFTER_S)
+
+
+def snapshot(folder) -> dict:
+    """{file name: (inode, mtime_ns)} of the files in ``folder`` now ({} if none): a
+    batch run's points before it starts (:func:`written_since`)."""
+    try:
+        with os.scandir(folder) as it:
+            return {e.name: (e.inode(), e.stat().st_mtime_ns) for e in it if e.is_file()}
+    except OSError:
+        return {}
+
+
+def written_since(path, before: dict) -> bool:
+    """Whether the file ``path`` was written after ``before`` (:func:`snapshot` of its
+    folder) was taken: new, or replaced (the atomic writes give a new inode). Compares
+    the file system's own records, not clocks (coarse or remote timestamps)."""
+    from pathlib import Path
+
+    p = Path(path)
+    try:
+        st = p.stat()
+    except OSError:
+        return False
+    return before.get(p.name) != (st.st_ino, st.st_mtime_ns)
+
+
+def recovered(exc: Interrupted) -> list[int]:
+    """The indices whose stored results a batch command reads back after ``exc``: those
+    started but not collected (all the uncollected ones when that is not known)."""
+    if exc.started is not None:
+        return [i for i in exc.started if exc.partial[i] is None]
+    return [i for i, r in enumerate(exc.partial) if r is None]
 
 
 def _run_dask(func, args, jobs, scheduler, tick):

@@ -30,7 +30,7 @@ import numpy as np
 from ..analysis import robust as R
 from ..errors import ConfigError
 from ..spec import config as config_mod
-from .executor import Interrupted, run_tasks
+from .executor import Interrupted, recovered, run_tasks, snapshot, written_since
 
 
 def _fingerprint(ctrl) -> str:
@@ -65,13 +65,11 @@ def _task(cfg, spec, i, controllers, design_cfg, points_dir, key, force, expect=
     return res
 
 
-def _read_point(target: Path, since: float | None = None) -> dict | None:
-    """The sample stored at ``target``, or None: none, unreadable, of an older format
+def _read_point(target: Path) -> dict | None:
+    """The sample stored at ``target``, or None: none, unreadable, or of an older format
     (a point stored before rows had a domain holds max Re z of a sampled-data loop as
-    its abscissa: redone), or (``since``: a time.time()) written before ``since``."""
+    its abscissa: redone)."""
     try:
-        if since is not None and target.stat().st_mtime < since:
-            return None
         done = json.loads(target.read_text())
         if all("domain" in r for r in done["rows"]):
             return done
@@ -147,7 +145,7 @@ def run_robust(source, spec: R.RobustSpec, out, baseline=None, config=None, over
     from ..controller import check_ports
     from ..files import as_source
 
-    t0, started = time.perf_counter(), time.time()
+    t0 = time.perf_counter()
     src = as_source(source)
     cfg = plant_config(src, config, overrides)
     ctrl = src.controller
@@ -173,6 +171,7 @@ def run_robust(source, spec: R.RobustSpec, out, baseline=None, config=None, over
     args = [(cfg, spec, i, controllers, design_cfg, str(points), keys[i], force, expect)
             for i in range(spec.samples)]
     tick = progress if callable(progress) else None  # tick(number done)
+    before = snapshot(points)  # which points this run writes (with --force)
 
     def result(res, complete=True):
         return RobustResult(spec=spec, samples=[r["sample"] for r in res],
@@ -185,11 +184,13 @@ def run_robust(source, spec: R.RobustSpec, out, baseline=None, config=None, over
                         progress=tick)
     except Interrupted as exc:
         # a sample a worker finished and stored, whose result had not reached this
-        # process yet (its worker then terminated), is read back from its point: under
-        # load that can be every one. With --force, only points written by this run.
-        done = [r if r is not None else _read_point(points / f"{k}.json",
-                                                      started if force else None)
-                for r, k in zip(exc.partial, keys, strict=True)]
+        # process yet (its worker then terminated), is read back from its point (under
+        # load that can be every running one); with --force only a point this run wrote
+        done = list(exc.partial)
+        for i in recovered(exc):
+            target = points / f"{keys[i]}.json"
+            if not force or written_since(target, before):
+                done[i] = _read_point(target)
         done = [r for r in done if r is not None]
         if done:
             exc.result = result(done, complete=False)

@@ -30,7 +30,7 @@ import yaml
 from ..errors import AssumptionError, ConfigError, SolverError
 from ..paths import check_path
 from ..spec import config as config_mod
-from .executor import Interrupted, run_tasks
+from .executor import Interrupted, recovered, run_tasks, snapshot, written_since
 
 SWEEP_FILE_KEYS = ("config", "grid", "verify_nc", "name")
 CSV_FIELDS = ("status", "reason", "alpha", "riccati_residual", "min_eig_Qc", "abscissa_A_BK",
@@ -136,17 +136,15 @@ def _point_hash(cfg, verify_nc) -> str:
     return config_mod.config_hash({"cfg": cfg, "verify_nc": verify_nc})
 
 
-def _read_row(target: Path, since: float | None = None) -> dict | None:
-    """The row stored at ``target``, or None: none, unreadable, an unexpected error
-    (which may be transient: memory, a killed worker; a failed assumption or an invalid
-    point is a result and is kept), or (``since``: a time.time()) written before it."""
+def _read_row(target: Path, errors: bool = False) -> dict | None:
+    """The row stored at ``target``, or None: none, unreadable, or (unless ``errors``)
+    an unexpected error, which a resume redoes (it may be transient: memory, a killed
+    worker; a failed assumption or an invalid point is a result and is kept)."""
     import json
 
     try:
-        if since is not None and target.stat().st_mtime < since:
-            return None
         old = json.loads(target.read_text())
-        if isinstance(old, dict) and old.get("status") != "error":
+        if isinstance(old, dict) and (errors or old.get("status") != "error"):
             return old
     except (OSError, ValueError):
         pass
@@ -154,22 +152,24 @@ def _read_row(target: Path, since: float | None = None) -> dict | None:
 
 
 def _finished_row(config_path, overrides: dict, verify_nc, points_dir, force: bool,
-                  started: float) -> dict | None:
+                  before: dict) -> dict | None:
     """The row of a point a worker finished and stored (read back from ``points_dir``),
-    or None. ``started``: the run's start (a time.time()): with ``force`` only a point
-    written since counts; one written before is a resumed one (``skipped``)."""
+    or None. ``before``: the points before the run (:func:`~phsdesign.batch.executor.
+    snapshot`). A row this run wrote is listed as it is, an error too; one from before
+    is what a resume reads (``skipped``; not with ``force``)."""
     try:
         cfg = config_mod.load_config(config_path, [(k.split("."), v)
                                                    for k, v in overrides.items()])
     except ConfigError:
         return None
     target = Path(points_dir) / f"{_point_hash(cfg, verify_nc)}.json"
-    row = _read_row(target, started if force else None)
+    if written_since(target, before):
+        return _read_row(target, errors=True)
+    if force:
+        return None
+    row = _read_row(target)
     if row is not None:
-        try:
-            row["skipped"] = target.stat().st_mtime < started
-        except OSError:
-            return None
+        row["skipped"] = True
     return row
 
 
@@ -319,17 +319,19 @@ def run_sweep(spec: SweepSpec, out, jobs: int | None = None, force: bool = False
     points_dir = io.make_subfolder(out / "points")
     pts = spec.points()
     args = [(str(spec.config), p, spec.verify_nc, str(points_dir), force) for p in pts]
-    t0, started = time.perf_counter(), time.time()
+    t0 = time.perf_counter()
     tick = progress if callable(progress) else None  # tick(number done)
+    before = snapshot(points_dir)  # which points this run writes
     try:
         rows = run_tasks(run_point, args, jobs=jobs, executor=executor,
                          scheduler=scheduler, progress=tick)
     except Interrupted as exc:
         # a point a worker finished and stored, whose row had not reached this process
         # yet (its worker then terminated), is read back from points/ (under load that
-        # can be every one); with --force only points written by this run
-        rows = [r if r is not None else _finished_row(*a, started)
-                for r, a in zip(exc.partial, args, strict=True)]
+        # can be every running one); with --force only points this run wrote
+        rows = list(exc.partial)
+        for i in recovered(exc):
+            rows[i] = _finished_row(*args[i], before)
         res = SweepResult(spec=spec, rows=[r for r in rows if r is not None],
                           wall_time_s=time.perf_counter() - t0, complete=False)
         write_outputs(res, out, heatmaps=False)

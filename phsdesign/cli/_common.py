@@ -152,14 +152,15 @@ def _run(fn, args, kwargs):
                 if pending:
                     raise KeyboardInterrupt
                 fn(*args, **kwargs)
-                if _process.interrupted:
-                    # a SIGINT that the work swallowed: an extension module interrupted
-                    # while it initializes raises ImportError, and an optional import
-                    # (slycot's) took that for "not installed" and went on
-                    raise KeyboardInterrupt
                 code = 0
             except typer.Exit as exc:
                 code = exc.exit_code
+            if _process.interrupted:
+                # a SIGINT that the work swallowed, whether the command returned or
+                # ended with its status (verify, exact, digital): an extension module
+                # interrupted while it initializes raises ImportError, and an optional
+                # import (slycot's) took that for "not installed" and went on
+                raise KeyboardInterrupt
             return _end(code, None, written, _summaries(written) if ui.json else None)
         except BrokenPipeError:  # the reader went away (phsdesign verify | head)
             os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
