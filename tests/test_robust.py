@@ -162,7 +162,8 @@ def test_interrupted_run_keeps_samples_stored_but_not_collected(beam1, tmp_path,
     def lost(func, args, **kw):
         for a in args[:2]:
             func(*a)
-        raise Interrupted([None] * len(args), [])
+        # the executor's record of its running tasks lost them: points/ still tells
+        raise Interrupted([None] * len(args), [], started=[])
 
     monkeypatch.setattr(B, "run_tasks", lost)
     out = tmp_path / "r"

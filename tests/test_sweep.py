@@ -171,22 +171,23 @@ def test_results_outside_the_design_folder_get_its_config(tmp_path):
         tmp_path / "d" / "config.yaml")
 
 
-def _lost_results(n_done):
+def _lost_results(n_done, started=None):
     """A run_tasks whose first ``n_done`` tasks finish (each stores its point, as in a
     worker) but whose results never reach the caller before the Ctrl-C: what happens
-    under load when the workers are terminated before the parent collected them."""
+    under load when the workers are terminated before the parent collected them.
+    ``started``: the executor's record of the running tasks ([]: it lost them)."""
     from phsdesign.batch.executor import Interrupted
 
     def run_tasks(func, args, **kw):
         for a in args[:n_done]:
             func(*a)
-        raise Interrupted([None] * len(args), [])
+        raise Interrupted([None] * len(args), [], started)
     return run_tasks
 
 
-@pytest.mark.parametrize("force", [False, True])
+@pytest.mark.parametrize("force, started", [(False, None), (True, None), (False, [])])
 def test_interrupted_sweep_lists_points_stored_but_not_collected(tmp_path, monkeypatch,
-                                                                  force):
+                                                                  force, started):
     base = tmp_path / "b.yaml"
     base.write_text(BEAM.read_text().replace("n_c: 80", f"n_c: {NC}"))
     out = tmp_path / "o"
@@ -195,7 +196,7 @@ def test_interrupted_sweep_lists_points_stored_but_not_collected(tmp_path, monke
         sweep_mod.run_sweep(spec, out, jobs=1, progress=False)
         for p in (out / "points").glob("*.json"):
             os.utime(p, (1e9, 1e9))
-    monkeypatch.setattr(sweep_mod, "run_tasks", _lost_results(2))
+    monkeypatch.setattr(sweep_mod, "run_tasks", _lost_results(2, started))
     with pytest.raises(KeyboardInterrupt):
         sweep_mod.run_sweep(spec, out, jobs=1, progress=False, force=force)
     rows = list(csv.DictReader((out / "sweep.csv").open()))

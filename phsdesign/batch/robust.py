@@ -30,7 +30,7 @@ import numpy as np
 from ..analysis import robust as R
 from ..errors import ConfigError
 from ..spec import config as config_mod
-from .executor import Interrupted, recovered, run_tasks, snapshot, written_since
+from .executor import Interrupted, run_tasks, snapshot, written_since
 
 
 def _fingerprint(ctrl) -> str:
@@ -185,11 +185,15 @@ def run_robust(source, spec: R.RobustSpec, out, baseline=None, config=None, over
     except Interrupted as exc:
         # a sample a worker finished and stored, whose result had not reached this
         # process yet (its worker then terminated), is read back from its point (under
-        # load that can be every running one); with --force only a point this run wrote
+        # load that can be every running one); with --force only a point this run
+        # wrote. Every missing one is looked up (one listing of points/: the keys are
+        # known), not only the executor's started ones
         done = list(exc.partial)
-        for i in recovered(exc):
+        stored = set(snapshot(points))
+        for i, r in enumerate(done):
             target = points / f"{keys[i]}.json"
-            if not force or written_since(target, before):
+            if r is None and target.name in stored and (
+                    not force or written_since(target, before)):
                 done[i] = _read_point(target)
         done = [r for r in done if r is not None]
         if done:

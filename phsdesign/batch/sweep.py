@@ -11,7 +11,8 @@ them).
 Ctrl-C (SIGINT) stops the sweep at once (:mod:`phsdesign.batch.executor`: pending points
 cancelled, running workers terminated): sweep.csv and sweep.json are written with the
 points that finished (one whose row had not reached this process yet is read back from
-``points/``), and only those, with ``"complete": false`` in sweep.json (no heat
+``points/``: those the executor had started, and any other this run wrote), and only
+those, with ``"complete": false`` in sweep.json (no heat
 maps; stale ones are removed), and the KeyboardInterrupt goes on (the CLI exits 130).
 A re-run resumes from ``points/``.
 """
@@ -173,6 +174,31 @@ def _finished_row(config_path, overrides: dict, verify_nc, points_dir, force: bo
     return row
 
 
+def _this_runs_points(rows: list, pts: list, points_dir, before: dict) -> None:
+    """Fill ``rows`` (None: not collected) with the points this run wrote to
+    ``points_dir`` (new or replaced since ``before``) and that no row holds yet, placed
+    by their grid parameters: what the executor's record of the started tasks may
+    miss. Reads only this run's files; no config is loaded."""
+    have = {r.get("config_hash") for r in rows if r is not None}
+    slot = {_params_key(p): i for i, p in enumerate(pts)}
+    for name, _ in sorted(snapshot(points_dir).items()):
+        target = Path(points_dir) / name
+        if not name.endswith(".json") or not written_since(target, before):
+            continue
+        row = _read_row(target, errors=True)
+        if row is None or row.get("config_hash") in have:
+            continue
+        i = slot.get(_params_key(row.get("params") or {}))
+        if i is not None and rows[i] is None:
+            rows[i] = row
+
+
+def _params_key(params: dict) -> str:
+    import json
+
+    return json.dumps(params, sort_keys=True, default=str)
+
+
 def run_point(config_path: str, overrides: dict, verify_nc, points_dir: str,
               force: bool = False) -> dict:
     """Design (and verify) one grid point; never raises for a failed point.
@@ -332,6 +358,7 @@ def run_sweep(spec: SweepSpec, out, jobs: int | None = None, force: bool = False
         rows = list(exc.partial)
         for i in recovered(exc):
             rows[i] = _finished_row(*args[i], before)
+        _this_runs_points(rows, pts, points_dir, before)
         res = SweepResult(spec=spec, rows=[r for r in rows if r is not None],
                           wall_time_s=time.perf_counter() - t0, complete=False)
         write_outputs(res, out, heatmaps=False)
