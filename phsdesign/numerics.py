@@ -208,6 +208,16 @@ def expm_2x2(A: np.ndarray) -> np.ndarray:
     return out
 
 
+def square_stack(A) -> tuple[np.ndarray, tuple, np.ndarray]:
+    """(A as a stack of shape (k, n, n), its own shape, the 1-norm of each matrix): the
+    start of the stacked exponentials (:func:`expm_stack`,
+    :func:`phsdesign.plant.magnus.expm_taylor18`)."""
+    A = np.asarray(A)
+    shape = A.shape
+    A = A.reshape(-1, shape[-1], shape[-1])
+    return A, shape, np.abs(A).sum(axis=-2).max(axis=-1)
+
+
 def expm_stack(A: np.ndarray) -> np.ndarray:
     """exp of every matrix of a stack (..., n, n): scaling and squaring with Pade
     approximants (Higham 2005), vectorized over the stack.
@@ -219,13 +229,10 @@ def expm_stack(A: np.ndarray) -> np.ndarray:
     steps of :mod:`phsdesign.plant.exact` have norms of order one); otherwise degree 13,
     each matrix scaled by its own 2^-s (1-norm below theta_13) and squared s times.
     """
-    A = np.asarray(A)
-    shape = A.shape
-    n = shape[-1]
-    A = A.reshape(-1, n, n)
+    A, shape, norm = square_stack(A)
     if A.shape[0] == 0:
         return A.reshape(shape)
-    norm = np.abs(A).sum(axis=-2).max(axis=-1)
+    n = shape[-1]
     top = float(norm.max())
     ident = np.broadcast_to(np.eye(n, dtype=A.dtype), A.shape)
     for m, (theta, c) in _PADE_LOW.items():

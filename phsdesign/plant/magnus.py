@@ -31,6 +31,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..numerics import square_stack
+
 #: Matrix entries per call of the exponentials (:func:`exponentials`): 1024 4 x 4
 #: matrices, whose temporaries stay in the cache (a million entries per call cost
 #: twice to three times as much per matrix, measured).
@@ -107,13 +109,10 @@ def expm_taylor18(A: np.ndarray) -> np.ndarray:
     1-norm at most THETA18, then q squarings of that matrix. (One q for the whole
     stack would overscale its small matrices: each squaring doubles the rounding of
     exp(A 2^-q) ~ I, so a matrix of norm 1e-2 beside one of 1e6 lost 1e-10.)"""
-    A = np.asarray(A)
-    shape = A.shape
-    n = shape[-1]
-    A = A.reshape(-1, n, n)
+    A, shape, nrm = square_stack(A)
     if A.shape[0] == 0:
         return A.reshape(shape)
-    nrm = np.abs(A).sum(axis=-2).max(axis=-1)
+    n = shape[-1]
     with np.errstate(divide="ignore", invalid="ignore"):
         q = np.ceil(np.log2(nrm / THETA18))
     q = np.where(np.isfinite(q), np.maximum(q, 0.0), 0.0).astype(int)
