@@ -181,11 +181,10 @@ def _this_runs_points(rows: list, pts: list, points_dir, before: dict) -> None:
     miss. Reads only this run's files; no config is loaded."""
     have = {r.get("config_hash") for r in rows if r is not None}
     slot = {_params_key(p): i for i, p in enumerate(pts)}
-    for name, _ in sorted(snapshot(points_dir).items()):
-        target = Path(points_dir) / name
-        if not name.endswith(".json") or not written_since(target, before):
+    for name, record in sorted(snapshot(points_dir).items()):
+        if not name.endswith(".json") or before.get(name) == record:  # not this run's
             continue
-        row = _read_row(target, errors=True)
+        row = _read_row(Path(points_dir) / name, errors=True)
         if row is None or row.get("config_hash") in have:
             continue
         i = slot.get(_params_key(row.get("params") or {}))
