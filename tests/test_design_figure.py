@@ -282,6 +282,25 @@ def _only_pipes(pid) -> bool:
     return all(t.startswith("pipe:") or t == os.devnull for t in targets)
 
 
+def _held_here(pid, folder: Path) -> list[str] | None:
+    """The files under ``folder`` (the design's lock, its staging folder, the parent's
+    stderr) that process ``pid`` holds open; None if it is gone. The child opens files
+    of its own while it imports matplotlib (modules, its font cache): those are not
+    inherited copies, and may be open at any moment, so they are not counted."""
+    try:
+        fds = os.listdir(f"/proc/{pid}/fd")
+        targets = []
+        for fd in fds:
+            try:
+                targets.append(os.readlink(f"/proc/{pid}/fd/{fd}"))
+            except FileNotFoundError:  # closed between the listing and the read
+                pass
+    except OSError:
+        return None
+    inside = str(folder.resolve()) + os.sep
+    return [t for t in targets if t.startswith(inside)]
+
+
 @linux
 @needs_fork
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGKILL])
@@ -293,7 +312,7 @@ def test_an_interrupted_design_leaves_no_child(tmp_path, sig):
         # the design holds its folder's lock by now, or will: the child holds no copy
         _wait_for(lambda: (tmp_path / ".d.lock").exists() or proc.poll() is not None,
                   "the folder's lock")
-        assert _only_pipes(child)
+        assert _held_here(child, tmp_path) == []
         if sig == signal.SIGINT:  # a terminal's Ctrl-C: the whole process group
             os.killpg(proc.pid, sig)
         else:
