@@ -1,10 +1,10 @@
 """Issue 20, item 4: estimates that hold, and progress on long runs.
 
-The time estimate of ``exact`` (:func:`phsdesign.analysis.pde_spectrum.estimate_seconds`)
+The time estimate of ``exact`` (:func:`phsdesign.analysis.spectrum_cost.estimate_seconds`)
 is the work the code does, counted as it does it, times what that work costs on this
 machine: a kernel timed once per process scales the per-kind costs
-(:func:`~phsdesign.analysis.pde_spectrum.machine_factor`), or the plant's own
-propagations are timed (:func:`~phsdesign.analysis.pde_spectrum.calibrate`). Nothing
+(:func:`~phsdesign.analysis.spectrum_cost.machine_factor`), or the plant's own
+propagations are timed (:func:`~phsdesign.analysis.spectrum_cost.calibrate`). Nothing
 here asserts a time: the timers are replaced by clocks the tests advance themselves.
 
 Long searches print a plain progress line every few seconds when stderr is not a
@@ -27,6 +27,7 @@ import pytest
 from conftest import ROOT
 
 from phsdesign.analysis import pde_spectrum as S
+from phsdesign.analysis import spectrum_cost as SC
 from phsdesign.cli import _common as C
 from phsdesign.cli import app
 from phsdesign.plant.exact import exact_plant
@@ -51,8 +52,8 @@ class Clock:
 @pytest.fixture
 def clock(monkeypatch):
     c = Clock()
-    monkeypatch.setattr(S, "_clock", c)
-    monkeypatch.setattr(S, "_SPEEDS", {})
+    monkeypatch.setattr(SC, "_clock", c)
+    monkeypatch.setattr(SC, "_SPEEDS", {})
     return c
 
 
@@ -71,13 +72,13 @@ def test_machine_factor_scales_the_estimate(clock, monkeypatch):
     (the steps) stays what it is."""
     P = _plant(WAVE)
     omega = np.geomspace(0.5, 60.0, 50)
-    monkeypatch.setattr(S, "_kernel_once", _kernel_costing(clock, S.KERNEL_REFERENCE_SECONDS))
-    assert S.machine_factor(refresh=True) == pytest.approx(1.0)
-    e1 = S.estimate_seconds(P, 60.0, omega)
-    monkeypatch.setattr(S, "_kernel_once",
-                        _kernel_costing(clock, 3 * S.KERNEL_REFERENCE_SECONDS))
-    assert S.machine_factor(refresh=True) == pytest.approx(3.0)
-    e3 = S.estimate_seconds(P, 60.0, omega)
+    monkeypatch.setattr(SC, "_kernel_once", _kernel_costing(clock, SC.KERNEL_REFERENCE_SECONDS))
+    assert SC.machine_factor(refresh=True) == pytest.approx(1.0)
+    e1 = SC.estimate_seconds(P, 60.0, omega)
+    monkeypatch.setattr(SC, "_kernel_once",
+                        _kernel_costing(clock, 3 * SC.KERNEL_REFERENCE_SECONDS))
+    assert SC.machine_factor(refresh=True) == pytest.approx(3.0)
+    e3 = SC.estimate_seconds(P, 60.0, omega)
     assert e3["seconds"] == pytest.approx(3 * e1["seconds"], rel=1e-9)
     assert e3["work_steps"] == e1["work_steps"]
     assert e3["calibration"]["machine_factor"] == pytest.approx(3.0)
@@ -89,7 +90,7 @@ def test_calibration_recovers_the_cost_of_a_propagation(clock, monkeypatch):
     propagation (per call, point, segment of the loop, point-segment) come back from
     its timings, and twice as slow propagations give twice the costs."""
     P = _plant(STRING)
-    S._SPEEDS["factor"] = 1.0
+    SC._SPEEDS["factor"] = 1.0
     cost = {"k": 1.0}
 
     def propagate(s, segments=None):
@@ -98,15 +99,15 @@ def test_calibration_recovers_the_cost_of_a_propagation(clock, monkeypatch):
         clock.t += cost["k"] * (4e-4 + 2e-6 * k + 3e-5 * K + 5e-7 * k * K)
 
     monkeypatch.setattr(P, "propagate", propagate)
-    sp = S.calibrate(P, refresh=True)
+    sp = SC.calibrate(P, refresh=True)
     assert [sp.call, sp.point, sp.segment, sp.step] == pytest.approx(
         [4e-4, 2e-6, 3e-5, 5e-7], rel=1e-6, abs=1e-12)
     cost["k"] = 2.0
-    sp2 = S.calibrate(P, refresh=True)
+    sp2 = SC.calibrate(P, refresh=True)
     assert sp2.step == pytest.approx(2 * sp.step) and sp2.call == pytest.approx(2 * sp.call)
     # a kind not in the table is calibrated; one in it is not
-    monkeypatch.setattr(S, "SPEED_TABLE", {})
-    assert S.speed_for(P) is S._SPEEDS[S._speed_key(P)]
+    monkeypatch.setattr(SC, "SPEED_TABLE", {})
+    assert SC.speed_for(P) is SC._SPEEDS[SC._speed_key(P)]
 
 
 def test_response_steps_are_the_steps_done():
@@ -114,9 +115,9 @@ def test_response_steps_are_the_steps_done():
     exactly those ExactPlant.work counts (the growth segments of every point)."""
     for P in (_plant(WAVE), _plant(WAVE, "plant.parameters.rho={piecewise: {breaks: [0.5], "
                                    "values: [1, 4]}}", "plant.discretization=fem")):
-        s = np.geomspace(0.5, 300.0, S.RESPONSE_SAMPLE) * (1j + 0.05)
-        work = S.Work([])
-        S._response_work(P, work, s, "response")
+        s = np.geomspace(0.5, 300.0, SC.RESPONSE_SAMPLE) * (1j + 0.05)
+        work = SC.Work([])
+        SC._response_work(P, work, s, "response")
         w0 = P.work[0]
         P.transfer(s)
         assert work.steps() == pytest.approx(P.work[0] - w0)

@@ -50,16 +50,18 @@ from ..numerics import FrequencyResponse
 from ..plant.exact import ExactPlant
 from ..threads import blas_threads
 from .pde_spectrum import (
-    BAND_FACTOR,
-    MAX_RESPONSE_SEGMENTS,
     ZeroSet,
     abscissa_bound,
-    check_frequencies,
     controller_eig,
     controller_response,
-    estimate_seconds,
     pde_loop,
     plant_spectrum,
+)
+from .spectrum_cost import (
+    BAND_FACTOR,
+    MAX_RESPONSE_SEGMENTS,
+    check_frequencies,
+    estimate_seconds,
     response_segments,
 )
 
@@ -260,7 +262,7 @@ class ExactResult:
     design_loop: dict | None = None
     timings: dict = field(default_factory=dict)
     #: the estimate made before the work and the work done
-    #: (:func:`phsdesign.analysis.pde_spectrum.estimate_seconds`)
+    #: (:func:`phsdesign.analysis.spectrum_cost.estimate_seconds`)
     work: dict = field(default_factory=dict)
 
     @property

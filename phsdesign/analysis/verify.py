@@ -572,7 +572,7 @@ def verify(source, n_c: int, baseline=None, method: str = "auto", band: tuple | 
     Pe = None
     if wb is not None:  # refused or accepted before the work, not after the loops
         from ..plant.exact import exact_plant
-        from .pde_spectrum import check_band, check_band_segments
+        from .spectrum_cost import check_band, check_band_segments
 
         Pe = exact_plant(cfg)
         key = "--exact-band" if exact is not True else "--exact"
@@ -652,7 +652,7 @@ def check_exact_option(exact, ctrl: Controller, w_design: float, src=None) -> fl
     None (no exact part), True (the default band, BAND_FACTOR times the design model's
     largest frequency ``w_design``) or a band > 0. A band of 0 is refused, not read as
     "no exact part"; so is a discrete controller (the PDE loop is continuous-time)."""
-    from .pde_spectrum import BAND_FACTOR
+    from .spectrum_cost import BAND_FACTOR
 
     if exact is None or exact is False:
         return None

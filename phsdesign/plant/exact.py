@@ -324,7 +324,7 @@ class ExactPlant:
         self.lossless = not (np.any(tau) or np.any(c) or np.any(pde.G0))
         #: Segment steps done (points x segments), shared with the scaled() and
         #: with_split() copies: the work that :func:`phsdesign.analysis.
-        #: pde_spectrum.estimate_seconds` predicts, reported beside it.
+        #: spectrum_cost.estimate_seconds` predicts, reported beside it.
         self.work = [0]
         self._zero = {}
         self._steps = {}
