@@ -29,6 +29,41 @@ def test_help(runner):
     assert sub.exit_code == 0 and "--out" in sub.stdout and "--nc" in sub.stdout
 
 
+def _description(text: str) -> list[list[str]]:
+    """The paragraphs (lists of lines, stripped) of a command's rendered --help between
+    its usage line and its first box."""
+    lines = text.splitlines()
+    start = next(i for i, line in enumerate(lines) if line.strip().startswith("Usage:"))
+    end = next(i for i, line in enumerate(lines) if line.lstrip().startswith("\u256d"))
+    paragraphs, cur = [], []
+    for line in lines[start + 1:end]:
+        if line.strip():
+            cur.append(line.strip())
+        elif cur:
+            paragraphs.append(cur)
+            cur = []
+    return paragraphs + ([cur] if cur else [])
+
+
+def test_every_commands_help_wraps_its_paragraphs(runner):
+    """A paragraph of a command's help is wrapped greedily to the terminal: no line ends
+    where the next line's first word would still have fitted (the docstrings' own line
+    breaks had left a word alone on a line)."""
+    import typer.main
+
+    width = 80
+    for name in typer.main.get_command(app).commands:
+        res = runner.invoke(app, [name, "--help"], env={"COLUMNS": str(width)},
+                            terminal_width=width)
+        assert res.exit_code == 0, (name, res.output)
+        paragraphs = _description(res.stdout)
+        assert paragraphs, name
+        room = width - 2  # one column of padding either side
+        for par in paragraphs:
+            for line, nxt in zip(par, par[1:]):
+                assert len(line) + 1 + len(nxt.split()[0]) > room, (name, line, nxt)
+
+
 def test_version(runner):
     result = runner.invoke(app, ["--version"])
     assert result.exit_code == 0

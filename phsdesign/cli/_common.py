@@ -356,6 +356,17 @@ JsonOpt = typer.Option(False, "--json", help="Print the machine-readable summary
 QuietOpt = typer.Option(False, "--quiet", "-q", help="Print only errors.")
 
 
+def _help_paragraphs(doc: str | None) -> str | None:
+    """A command's docstring as its ``--help`` shows it: each paragraph on one line, so
+    that the help's formatter wraps it to the terminal (typer's rich help keeps the
+    line breaks of every paragraph after the first, which left a word or two alone on
+    a line)."""
+    if not doc:
+        return doc
+    paragraphs = inspect.cleandoc(doc).split("\n\n")
+    return "\n\n".join(" ".join(line.strip() for line in p.splitlines()) for p in paragraphs)
+
+
 def command(name: str | None = None):
     """``@app.command`` with the shared options ``--json`` and ``--quiet`` and the
     error handling of :func:`_run`."""
@@ -378,6 +389,7 @@ def command(name: str | None = None):
             p.POSITIONAL_OR_KEYWORD, p.POSITIONAL_ONLY) else p for p in sig.parameters.values()]
         wrapper.__signature__ = sig.replace(parameters=[*params, *extra])
         wrapper.__annotations__ = {**fn.__annotations__, "json_": "bool", "quiet": "bool"}
+        wrapper.__doc__ = _help_paragraphs(fn.__doc__)
         return app.command(cname)(wrapper)
 
     return deco
