@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 import subprocess
 import sys
 from importlib import metadata
@@ -60,7 +61,7 @@ def test_every_commands_help_wraps_its_paragraphs(runner):
         assert paragraphs, name
         room = width - 2  # one column of padding either side
         for par in paragraphs:
-            for line, nxt in zip(par, par[1:]):
+            for line, nxt in itertools.pairwise(par):
                 assert len(line) + 1 + len(nxt.split()[0]) > room, (name, line, nxt)
 
 
