@@ -46,23 +46,13 @@ from ..errors import ConfigError
 from ..numerics import FrequencyResponse
 from ..plant.exact import RICHARDSON, ExactPlant
 from . import zeros as Z
+from .spectrum_cost import closed_loop_work, open_loop_work, root_count
+from .spectrum_plan import CHUNK, COARSE, LOW_POINTS, coarse_segments
 
-#: Roots per counting rectangle (rectangles split the band; a miss is localized).
-CHUNK = 24
-#: Varying coefficients: the search over the band (the grid of sign changes, the
-#: damping homotopy) runs on this many times fewer Magnus segments than the pass at K
-#: that refines its roots (:func:`coarse_segments`). At K / 4 the steps span up to 4
-#: radians of the waves' phase, and a root moves by up to 2 % of the spacing (the
-#: tapered beam at 3.2e6 rad/s, measured; 0.4 % at 1e6), inside its bracket, which
-#: reaches to its neighbours' midpoints (:func:`axis_roots_near`). Two roots of a near
-#: crossing closer than that may go missing there: the count finds them (2 of 196 on
-#: that beam).
-COARSE = 4
 #: Muller tolerance (relative step).
 ROOT_RTOL = 1e-13
-#: :func:`axis_roots`: grid points below its first step (geometric), points of each
-#: finer pass about a suspicious minimum of |chi(jw)| and the passes.
-LOW_POINTS = 40
+#: :func:`axis_roots`: points of each finer pass about a suspicious minimum of
+#: |chi(jw)| and the passes.
 PAIR_POINTS = 64
 PAIR_DEPTH = 3
 
@@ -516,8 +506,6 @@ def plant_spectrum(P: ExactPlant, w_max: float, seeds=None, steps: int = 8) -> Z
     docstring). For varying coefficients the roots at K and 2K segments are
     extrapolated (16 l_2K - l_K) / 15 with the estimate |l_2K - l_K| / 15. A long one
     reports its progress (:func:`progress`)."""
-    from .spectrum_cost import open_loop_work  # it reads this module's parameters
-
     with progress("exact open loop", P, lambda: open_loop_work(P, w_max).steps()):
         return _plant_spectrum(P, w_max, seeds, steps)
 
@@ -607,12 +595,6 @@ def _with_zeros(rate, k0: int):
     if not k0:
         return rate
     return lambda s: rate(s) + k0 / np.maximum(np.abs(np.atleast_1d(s)), 1e-300)
-
-
-def coarse_segments(P, K: int) -> int:
-    """The Magnus segments of the coarse search before the passes at K and 2K
-    (:func:`_plant_roots`): K / COARSE, at least the plant's least."""
-    return int(max(P.segments, np.ceil(K / COARSE)))
 
 
 def _plant_roots(P, w_max, segments, seeds, steps, count: bool = True,
@@ -758,8 +740,6 @@ def closed_loop_poles(P: ExactPlant, ctrl: Controller, w_max: float, seeds=(),
         raise ConfigError("controller", "a continuous controller (the exact loop is "
                           "continuous-time; for sampled data use phsdesign digital)",
                           f"dt = {ctrl.dt}")
-    from .spectrum_cost import closed_loop_work, open_loop_work, root_count
-
     eig = controller_eig(ctrl) if eig is None else eig
 
     def total():

@@ -6,10 +6,11 @@ bytes (:func:`estimate_seconds`, :func:`estimate_bytes`); and the limits that re
 band or frequencies whose cost or round-off would be too large (:func:`check_band`,
 :func:`check_band_segments`, :func:`check_frequencies`, :func:`max_frequency`).
 
-This module sits below both :mod:`phsdesign.analysis.exact` and
-:mod:`phsdesign.analysis.verify` (exact imports verify), and above the search it models:
-it reads pde_spectrum's parameters (CHUNK, LOW_POINTS, :func:`coarse_segments`), and
-pde_spectrum imports it only inside the searches that report their progress.
+This module sits below :mod:`phsdesign.analysis.pde_spectrum` (whose searches report
+their progress against its work model), :mod:`phsdesign.analysis.exact` and
+:mod:`phsdesign.analysis.verify` (exact imports verify); the search's parameters that it
+models (CHUNK, LOW_POINTS, :func:`~.spectrum_plan.coarse_segments`) are in
+:mod:`phsdesign.analysis.spectrum_plan`, below both.
 """
 
 from __future__ import annotations
@@ -20,7 +21,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import ConfigError
-from .pde_spectrum import CHUNK, LOW_POINTS, coarse_segments
+from .spectrum_plan import CHUNK, LOW_POINTS, coarse_segments
 
 # ------------------------------------------------------------------ cost of the spectra
 #: Default band: this many times the design model's largest eigenfrequency.
@@ -241,20 +242,20 @@ def _spectrum_work(P, work: Work, w_max: float, R: float, phase: str, K=None,
                    roots: str = "axis", count: bool = True, roundoff: bool = False):
     """One pass of a root search on Im in [0, w_max] with about R roots, at the Magnus
     segments K (None: constant coefficients, the growth segments). ``roots``: how the
-    roots are found, ``axis`` (lossless: the grid of :func:`~.pde_spectrum.axis_roots` and
-    Illinois),
-    ``homotopy`` (damped: the lossless roots on 1.1 w_max, then HOMOTOPY_STEPS Muller
-    runs), ``near`` (lossless: :func:`~.pde_spectrum.axis_roots_near` next to the roots of the pass
-    before), ``refine`` (Muller from the roots of the pass before) or ``seeds``
-    (Muller from the closed loop's seeds). With K (varying coefficients) ``axis`` and
-    ``homotopy`` search at :func:`coarse_segments` and refine at K (the last homotopy
-    step; ``near`` on the axis), as :func:`_plant_roots` does. With ``count`` the
-    argument principle of :func:`~.pde_spectrum.certify` on rectangles of CHUNK roots, each at the
-    segments its top needs (:func:`_segments_for`): the first samples follow the
-    phase-rate bound along the edges (its integral over the band, divided by MAX_STEP,
-    per vertical edge and pass) plus the roots' own 1 / |s - r| near the edges
-    (COUNT_PER_ROOT) and a minimum per rectangle. With ``roundoff`` the round-off
-    estimate of each root."""
+    roots are found, ``axis`` (lossless: the grid of :func:`~.pde_spectrum.axis_roots`
+    and Illinois), ``homotopy`` (damped: the lossless roots on 1.1 w_max, then
+    HOMOTOPY_STEPS Muller runs), ``near`` (lossless:
+    :func:`~.pde_spectrum.axis_roots_near` next to the roots of the pass before),
+    ``refine`` (Muller from the roots of the pass before) or ``seeds`` (Muller from the
+    closed loop's seeds). With K (varying coefficients) ``axis`` and ``homotopy`` search
+    at :func:`~.spectrum_plan.coarse_segments` and refine at K (the last homotopy step;
+    ``near`` on the axis), as pde_spectrum's ``_plant_roots`` does. With ``count`` the
+    argument principle of :func:`~.pde_spectrum.certify` on rectangles of CHUNK roots,
+    each at the segments its top needs (pde_spectrum's ``_segments_for``): the first
+    samples follow the phase-rate bound along the edges (its integral over the band,
+    divided by MAX_STEP, per vertical edge and pass) plus the roots' own 1 / |s - r|
+    near the edges (COUNT_PER_ROOT) and a minimum per rectangle. With ``roundoff`` the
+    round-off estimate of each root."""
     mean, top = _band_segments(P, w_max, K)
     if roots in ("axis", "homotopy"):
         lossless = roots == "axis"
