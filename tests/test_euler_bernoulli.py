@@ -137,6 +137,22 @@ def test_no_lumped_mass():
     assert str(exc.value).startswith("plant.discretization.mass")
 
 
+@pytest.mark.parametrize("boundary, named", [
+    ({"left": {"condition": "clamped", "body": {"mass": 0.3}}, "right": ["force"]},
+     ("a force port at the right end", "a body's mass at the left end")),
+    # a tip mass without rotary inertia: its torque port is an effort port
+    ({"left": "clamped", "right": {"ports": ["force", "torque"], "body": {"mass": 0.3}}},
+     ("a torque port at the right end", "a body's mass at the right end")),
+])
+def test_mixed_causality_names_what_it_found(boundary, named):
+    with pytest.raises(ConfigError) as exc:
+        _plant(40, "spectral", boundary)
+    msg = str(exc.value)
+    assert msg.startswith("plant.boundary") and "one causality" in msg
+    for what in named:
+        assert what in msg, msg
+
+
 def test_exact_cantilever_and_the_design_loop():
     """exact, by the first-order form: the cantilever's eigenfrequencies within 1e-9 of
     1 + cos(bl) cosh(bl) = 0; the transfer matrix matches the spectral model's; a design

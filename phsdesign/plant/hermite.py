@@ -41,6 +41,7 @@ import scipy.sparse as sps
 from numpy.polynomial import legendre as leg
 
 from ..errors import ConfigError
+from ..spec.boundary import COMPONENTS
 from .galerkin import ElementBasis, _is_constant, mesh_for, segment_weights
 from .models import PortHamiltonianPDE
 from .quadrature import gauss, lagrange, lagrange_dx
@@ -232,15 +233,22 @@ def _c1_dofs(E: int, q: int, drop: dict) -> tuple[np.ndarray, int]:
 def scheme(pde: PortHamiltonianPDE) -> str:
     """``A`` (force and torque ports) or ``B`` (velocity ports, bodies); ConfigError for
     both on one beam."""
-    terms = [t for end in ("left", "right") for t in pde.terminations[end]]
-    need_a = any(t.given == "effort" and t.port is not None for t in terms)
-    need_b = any(t.given == "flow" and (t.port is not None or t.body is not None)
-                 for t in terms)
-    if need_a and need_b:
+    comps = COMPONENTS["euler_bernoulli"]  # (effort, flow, body key) per pair
+    kind_a, kind_b = [], []
+    for end in ("left", "right"):
+        for t, (effort, flow, body) in zip(pde.terminations[end], comps, strict=True):
+            if t.given == "effort" and t.port is not None:
+                kind_a.append(f"a {effort} port at the {end} end")
+            elif t.given == "flow" and t.body is not None:
+                kind_b.append(f"a body's {body} at the {end} end")
+            elif t.given == "flow" and t.port is not None:
+                kind_b.append(f"a {flow} port at the {end} end")
+    if kind_a and kind_b:
         raise ConfigError("plant.boundary", "ports of one causality on the Euler-Bernoulli "
-                          "beam (force/torque ports, or velocity ports and bodies)",
-                          "both kinds")
-    return "B" if need_b else "A"
+                          "beam (force/torque ports, or velocity ports and bodies; a body "
+                          "with both mass and inertia takes both of its ports)",
+                          f"{kind_a[0]} and {kind_b[0]}")
+    return "B" if kind_b else "A"
 
 
 def discretize(pde: PortHamiltonianPDE, N: int, method: str = "fem", degree: int | None = 2,
