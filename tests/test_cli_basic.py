@@ -65,6 +65,19 @@ def test_every_commands_help_wraps_its_paragraphs(runner):
                 assert len(line) + 1 + len(nxt.split()[0]) > room, (name, line, nxt)
 
 
+def test_every_help_shows_its_text_as_written(runner):
+    """rich renders markup and emoji codes in help texts (``a:b:n`` became "a", a
+    "B" emoji, "n"): every character of every --help beyond ASCII is the boxes'."""
+    import typer.main
+
+    for name in [None, *typer.main.get_command(app).commands]:
+        res = runner.invoke(app, [*([name] if name else []), "--help"],
+                            env={"COLUMNS": "100"}, terminal_width=100)
+        assert res.exit_code == 0, (name, res.output)
+        odd = {c for c in res.stdout if ord(c) > 127 and not 0x2500 <= ord(c) <= 0x257F}
+        assert not odd, (name, odd)
+
+
 def test_version(runner):
     result = runner.invoke(app, ["--version"])
     assert result.exit_code == 0

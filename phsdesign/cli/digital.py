@@ -29,7 +29,7 @@ def digital(
                                   "200)."),
     config: Path | None = ConfigOpt,
     set_: list[str] | None = PlantSetOpt,
-    sweep_dt: str | None = typer.Option(None, "--sweep-dt", help="a:b:n log-spaced sample "
+    sweep_dt: str | None = typer.Option(None, "--sweep-dt", help="lo:hi:n log-spaced sample "
                                         "times: spectral radius against dt and the largest "
                                         "stable dt (bisection to 1 %)."),
     out: Path | None = typer.Option(None, "--out", help="Output folder (default: the "
