@@ -97,7 +97,8 @@ def _wave_task(out: Path, cdir: Path) -> dict:
               "baseline_verdict": vw.baseline.verdict,
               "baseline_max_real": vw.baseline.max_real}
     return {"key": "wave", "values": values, "figures": {"ClosedLoopEigenvalues2": fig},
-            "sim": None, "seconds": time.perf_counter() - t0}
+            "sim": None, "seconds": time.perf_counter() - t0,
+            "config_hash": config_mod.config_hash(dw.config)}
 
 
 def _beam_task(key: str, out: Path, cdir: Path, fast: bool) -> dict:
@@ -141,7 +142,8 @@ def _beam_task(key: str, out: Path, cdir: Path, fast: bool) -> dict:
         figs["Deformation"] = io.save_figure(plots.deformation(s_def),
                                              out / "Deformation.png")
     return {"key": key, "values": _beam_cells(d, v, s), "figures": figs, "sim": s,
-            "seconds": time.perf_counter() - t0}
+            "seconds": time.perf_counter() - t0,
+            "config_hash": config_mod.config_hash(d.config)}
 
 
 def _task(kind: str, *a):
@@ -209,8 +211,11 @@ def reproduce(out="results/paper", fast: bool = False, configs=None, log=print,
         io.atomic_write_text(st / "summary.md", summary)
         figs["summary"] = st / "summary.md"
         figs = tx.final(figs)
-        io.save_json(st / "paper.json", {"fast": fast, "jobs": jobs, "timings_s": timings,
-                                         "versions": io.package_versions(),
+        # the three loops' resolved configs, each hashed as its design.json has it
+        hashes = {k: res[k]["config_hash"] for k in ("wave", "design1", "design2")}
+        io.save_json(st / "paper.json", {"fast": fast, "jobs": jobs,
+                                         **io.provenance(hashes, timings),
+                                         "config_hashes": hashes,
                                          "figures": {k: str(v) for k, v in figs.items()}})
     for k, p in figs.items():
         log(f"{k:>24}: {p}")

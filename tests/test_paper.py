@@ -36,6 +36,25 @@ def test_every_figure_and_the_summary_exist(paper_out):
         assert f"({f}.png)" in text
 
 
+def test_paper_json_holds_the_provenance_of_its_three_loops(paper_out):
+    """paper.json's config hash is the hash of the three loops' own, and each of those
+    is the config hash of the design it wrote (its design.json, and its config.yaml
+    resolved again)."""
+    import json
+
+    from phsdesign.spec.config import config_hash, read_yaml, resolve
+
+    out, _ = paper_out
+    js = json.loads((out / "paper.json").read_text())
+    assert set(js["config_hashes"]) == {"wave", "design1", "design2"}
+    for key, h in js["config_hashes"].items():
+        assert json.loads((out / key / "design.json").read_text())["config_hash"] == h
+        assert config_hash(resolve(read_yaml(out / key / "config.yaml"))) == h
+    assert js["config_hash"] == config_hash(js["config_hashes"])
+    assert set(js["versions"]) >= {"phsdesign", "numpy", "scipy", "control"}
+    assert js["timings_s"]["total"] > 0
+
+
 def _row(text, label):
     for line in text.splitlines():
         if line.startswith(f"| {label} |"):

@@ -82,6 +82,14 @@ def test_2x2_sweep_rows_failures_and_resume(tmp_path, bounds):
     assert float(got["min_eig_Qc"]) == pytest.approx(d.riccati.min_eig, rel=1e-5)
     js = json.loads((out / "sweep.json").read_text())
     assert js["counts"]["ok"] == 3 and js["counts"]["failed"] == 1
+    # the provenance block of every JSON summary: the hash of what was swept (the
+    # resolved base config, the grid, the verify size), the versions and the timings
+    from phsdesign.spec.config import config_hash
+    assert js["config_hash"] == config_hash(
+        {"cfg": phsdesign.load_config(base), "verify_nc": 24,
+         "grid": {"design.R_c": [1, 80], "design.lqr.R": [1, 10]}})
+    assert set(js["versions"]) >= {"phsdesign", "numpy", "scipy"}
+    assert js["timings_s"]["sweep"] == js["wall_time_s"] > 0
     assert (out / "sweep_observer_decay_rate.png").stat().st_size > 1000
     assert (out / "sweep_margin.png").stat().st_size > 1000
 
@@ -90,6 +98,7 @@ def test_2x2_sweep_rows_failures_and_resume(tmp_path, bounds):
     assert r2.exit_code == 0, r2.output
     js2 = json.loads((out / "sweep.json").read_text())
     assert js2["counts"]["skipped"] == 4
+    assert js2["config_hash"] == js["config_hash"]  # the same sweep
     rows2 = _read_csv(out / "sweep.csv")
     strip = [{k: v for k, v in x.items() if k != "wall_time_s"} for x in rows]
     strip2 = [{k: v for k, v in x.items() if k != "wall_time_s"} for x in rows2]

@@ -368,6 +368,12 @@ def run_sweep(spec: SweepSpec, out, jobs: int | None = None, force: bool = False
     return res
 
 
+def sweep_identity(base: dict, spec: SweepSpec) -> dict:
+    """What sweep.json's ``config_hash`` hashes: the resolved base config, the grid and
+    the verify size (each point's own hash is in its row)."""
+    return {"cfg": base, "grid": spec.grid, "verify_nc": spec.verify_nc}
+
+
 def write_outputs(res: SweepResult, out: Path, heatmaps: bool = True):
     """sweep.csv, sweep.json and (``heatmaps``) the heat maps; without them, heat maps of an
     earlier run are removed (they would not match the table)."""
@@ -379,10 +385,13 @@ def write_outputs(res: SweepResult, out: Path, heatmaps: bool = True):
     w.writerow(keys + list(CSV_FIELDS))
     for r in res.rows:
         w.writerow([r["params"].get(k) for k in keys] + [_fmt(r.get(f)) for f in CSV_FIELDS])
+    base = config_mod.load_config(res.spec.config)
     summary = {"config": str(res.spec.config), "grid": res.spec.grid,
                "verify_nc": res.spec.verify_nc, "complete": res.complete,
                "points_total": len(res.spec.points()), "counts": res.counts,
-               "wall_time_s": res.wall_time_s, "versions": io.package_versions(),
+               "wall_time_s": res.wall_time_s,
+               **io.provenance(sweep_identity(base, res.spec),
+                               {"sweep": res.wall_time_s}),
                "points": res.rows}
     with io.ResultSet(out) as rs:  # one unit (points/ is kept as it is)
         st = rs.stage
@@ -390,7 +399,7 @@ def write_outputs(res: SweepResult, out: Path, heatmaps: bool = True):
         io.save_json(st / "sweep.json", summary)
         # beside a design's config.yaml (sweep --out <a design>), the sweep's goes to
         # sweep_config.yaml when it differs: the design stays loadable
-        io.save_config_beside(st, config_mod.load_config(res.spec.config), "sweep")
+        io.save_config_beside(st, base, "sweep")
         for metric in ("margin", "observer_decay_rate"):
             (st / f"sweep_{metric}.png").unlink(missing_ok=True)
         if heatmaps and len([k for k in keys if len(res.spec.grid[k]) > 1]) >= 1:
