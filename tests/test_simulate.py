@@ -311,3 +311,41 @@ def test_cli_latest_design_deformation_and_bad_input(tmp_path, monkeypatch):
     assert "simulate.reference[0].time" in r.output
     r = runner.invoke(app, ["simulate", str(d), "--set", "design.R_c=1", "--no-plot"])
     assert r.exit_code == 2 and "--set design.R_c=1" in r.output
+
+
+# ------------------------------------------------------------------ settling times
+def test_settling_of_an_overdamped_step_is_tau_ln_50():
+    """w = 1 - e^(-t / tau) enters the 2 % band at tau ln 50 and never leaves it."""
+    tau, dt = 0.01, 1e-5
+    t = np.arange(0.0, 0.2 + dt / 2, dt)
+    st = sm.settling_time(t, 1.0 - np.exp(-t / tau), 1.0, 0.0)
+    assert st == pytest.approx(tau * np.log(50.0), abs=dt)
+
+
+def test_settling_of_a_decaying_swing_lies_within_half_a_period_of_its_envelopes():
+    """w = 1 - e^(-s t) cos(om t): the last time |w - 1| > 2 % is the last half-swing
+    whose peak the envelope e^(-s t) still carries above 2 %, between t* - pi / om and
+    t* = ln 50 / s."""
+    s, om, dt = 20.0, 2 * np.pi * 50, 1e-5
+    t = np.arange(0.0, 0.5 + dt / 2, dt)
+    st = sm.settling_time(t, 1.0 - np.exp(-s * t) * np.cos(om * t), 1.0, 0.0)
+    t_star = np.log(50.0) / s
+    assert t_star - np.pi / om - dt <= st <= t_star + dt
+
+
+def test_a_swing_that_only_enters_the_band_at_the_end_has_not_settled():
+    """A constant swing of 6 % about the steady state: the run ends just after the
+    residual has come inside 2 % on its way through zero. The last sample is in the
+    band, but the next half-period takes it out again: not settled. With the run
+    ending after the swing turned back inside the band (a smaller swing, 1.5 %), it is."""
+    om, dt = 2 * np.pi * 150, 1e-5
+    t = np.arange(0.0, 0.2 + dt / 2, dt)
+    t_zero = 0.2 - 1e-4  # a zero of the residual 0.1 ms before the end
+    w = 1.0 - 0.06 * np.sin(om * (t - t_zero))
+    w[0] = 0.0  # the step: from 0 to 1
+    assert abs(w[-1] - 1.0) < 0.02  # the last sample is in the band
+    assert sm.settling_time(t, w, 1.0, 0.0) is None
+    # a swing of 1.5 % from t = 0.1 s on: inside the band for several whole swings
+    w2 = np.where(t < 0.1, w, 1.0 - 0.015 * np.sin(om * (t - t_zero)))
+    st = sm.settling_time(t, w2, 1.0, 0.0)
+    assert st is not None and 0.09 < st <= 0.1 + dt

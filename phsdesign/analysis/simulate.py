@@ -673,7 +673,7 @@ class Simulation:
             lines.append(f"  tip w(b, t_end) = {p['final_tip_displacement']:.6g} m (steady "
                          f"state {p['steady_state_tip_displacement']:.6g} m), 2% settling "
                          + (f"{st:.4g} s after t = {sm['step_time']:g} s" if st is not None
-                            else "not reached"))
+                            else "not shown by t_end"))
         line = f"  energy at t_end {p['energy_end']:.4g} J"
         if self.observer:
             line = ((f"  peak observer error {p['peak_observer_error']:.3e} m, "
@@ -704,7 +704,15 @@ def response_signal(loop) -> np.ndarray:
 def settling_time(t, w, w_final, t_step, band=SETTLING_BAND):
     """Time after ``t_step`` from which |w - w_final| stays within ``band`` times the
     size of the step |w_final - w(t_step)|; None if the signal has not settled by the
-    end of the horizon (or has no finite steady state, or diverged)."""
+    end of the horizon (or has no finite steady state, or diverged).
+
+    Staying is shown, not assumed from the last sample: a residual w - w_final that
+    oscillates (changes sign after the step) counts as settled only once the run shows
+    a whole swing inside the band after it entered it: it crosses w_final and turns
+    back (a peak of |w - w_final| with a fall after it) before the end. A residual that
+    only entered the band on its way down to w_final in the last moments of the run
+    would be out of it again half a period later. One that never changes sign (an
+    overdamped approach) settles when it enters the band."""
     if w_final is None or not (np.isfinite(w_final) and np.all(np.isfinite(w))):
         return None
     k0 = int(np.argmin(np.abs(t - t_step)))
@@ -712,13 +720,26 @@ def settling_time(t, w, w_final, t_step, band=SETTLING_BAND):
     size = abs(w_final - ww[0])
     if size == 0:
         return 0.0
-    out = np.nonzero(np.abs(ww - w_final) > band * size)[0]
+    d = ww - w_final
+    out = np.nonzero(np.abs(d) > band * size)[0]
     if out.size == 0:
         return 0.0
     k = out[-1] + 1
     if k >= ww.size:
         return None
+    if np.any(np.signbit(d[1:]) != np.signbit(d[:-1])) and not _swing_seen(d[k:]):
+        return None
     return float(t[k0 + k] - t[k0])
+
+
+def _swing_seen(d: np.ndarray) -> bool:
+    """Whether residual ``d`` crosses zero and then has a peak of |d| followed by a
+    fall (an interior local maximum after its first sign change)."""
+    cross = np.nonzero(np.signbit(d[1:]) != np.signbit(d[:-1]))[0]
+    if cross.size == 0:
+        return False
+    a = np.abs(d[cross[0] + 1:])
+    return bool(np.any((a[1:-1] >= a[:-2]) & (a[1:-1] > a[2:])))
 
 
 # ------------------------------------------------------------------- energy balance
