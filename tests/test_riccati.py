@@ -578,3 +578,13 @@ def test_newton_cross_check_above_the_cheap_size():
     assert np.array_equal(d.ph.Qc, d2.ph.Qc)
     small = design(phsdesign.load_config(CONFIGS / "beam.yaml"))
     assert small.diagnostics["riccati"]["cross_check"]["method"] == "scipy"
+
+
+def test_the_config_offers_exactly_the_solvers_that_exist():
+    """design.riccati.method's values (spec.config, below synthesis) and the solvers of
+    synthesis.riccati are the same set: each accepted name solves, each solver is
+    reachable."""
+    from phsdesign.spec import config as config_mod
+    from phsdesign.synthesis import riccati
+
+    assert set(config_mod.RICCATI_METHODS) == set(riccati._SOLVERS)

@@ -81,6 +81,9 @@ MODEL_DEFAULTS = {
 MODEL_PORTS = {"timoshenko": ("force", "torque"), "wave": ("force",),
                "euler_bernoulli": ("force", "torque")}
 N_VARIABLES = {"timoshenko": 4, "wave": 2, "euler_bernoulli": 2}
+#: design.riccati.method's values: the solvers of phsdesign.synthesis.riccati (which
+#: takes this tuple from here: imports point down, spec below synthesis).
+RICCATI_METHODS = ("schur", "scipy", "lanzon")
 
 DEFAULTS = {
     "name": None,
@@ -558,7 +561,7 @@ def _resolve_design(raw, nc, base_dir, check_files=True):
     _check_keys(ric, ["method", "cross_check", "rtol", "refine"], "design.riccati")
     if not isinstance(ric["refine"], bool):
         raise ConfigError("design.riccati.refine", "true or false", repr(ric["refine"]))
-    from ..synthesis.riccati import METHODS
+    METHODS = RICCATI_METHODS
     if ric["method"] not in METHODS:
         raise ConfigError("design.riccati.method", f"one of {list(METHODS)}",
                           repr(ric["method"]), hint=_suggest(ric["method"], METHODS))

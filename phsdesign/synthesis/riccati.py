@@ -26,8 +26,8 @@ import scipy.linalg as sla
 
 from .. import numerics
 from ..errors import AssumptionError, SolverError
+from ..spec.config import RICCATI_METHODS as METHODS  # design.riccati.method's values
 
-METHODS = ("schur", "scipy", "lanzon")
 RESIDUAL_RTOL = 1e-8
 
 
