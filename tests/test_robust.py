@@ -174,3 +174,25 @@ def test_interrupted_run_keeps_samples_stored_but_not_collected(beam1, tmp_path,
     assert info.value.result.samples == whole.samples[:2]
     rows = list(csv.DictReader((out / "robust.csv").open()))
     assert sorted({int(r["sample"]) for r in rows}) == [0, 1]
+
+
+def test_settling_quantiles_say_how_many_samples_settled():
+    """With --simulate, the settling quantiles are over the samples that settled, and
+    ``settled_fraction`` says what share those are (a sample that never settles has no
+    settling time: leaving it out silently would make the quantiles look better)."""
+    from phsdesign.batch.robust import RobustResult
+
+    times = [0.1, 0.2, None, 0.3, None]
+    rows = [{"controller": "spr", "sample": i, "abscissa": -1.0 - i, "stable": True,
+             "certificate_holds": None, "final_tip_displacement": 0.024,
+             "settling_time_2pct": t, "peak_observer_error": 1e-3}
+            for i, t in enumerate(times)]
+    res = RobustResult(spec=None, samples=[], rows=rows, labels=["spr"], config={},
+                       controller={})
+    st = res.stats("spr")
+    assert st["settled_fraction"] == pytest.approx(3 / 5)
+    assert st["settling_time_2pct_quantiles"]["q50"] == pytest.approx(0.2)
+    # without --simulate there is no settling, and no fraction of it
+    for r in rows:
+        del r["settling_time_2pct"]
+    assert "settled_fraction" not in res.stats("spr")

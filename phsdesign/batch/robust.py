@@ -110,6 +110,10 @@ class RobustResult:
                         "spectral_radius_quantiles": dict(zip(
                             ("q05", "q50", "q95"),
                             np.quantile(rho, [0.05, 0.5, 0.95]).tolist(), strict=True))})
+        if any("settling_time_2pct" in r for r in rs):  # simulated: the settling
+            # quantiles below are over the settled samples; this says how many those are
+            out["settled_fraction"] = float(np.mean(
+                [r.get("settling_time_2pct") is not None for r in rs]))
         for m in ("final_tip_displacement", "settling_time_2pct", "peak_observer_error"):
             v = np.array([r[m] for r in rs if r.get(m) is not None], dtype=float)
             if v.size:
