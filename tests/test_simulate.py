@@ -314,12 +314,29 @@ def test_cli_latest_design_deformation_and_bad_input(tmp_path, monkeypatch):
 
 
 # ------------------------------------------------------------------ settling times
-def test_settling_of_an_overdamped_step_is_tau_ln_50():
-    """w = 1 - e^(-t / tau) enters the 2 % band at tau ln 50 and never leaves it."""
+@pytest.mark.parametrize("t_end", [0.2, 0.5])  # 0.5 s: the tail rounds to exactly 1.0
+def test_settling_of_an_overdamped_step_is_tau_ln_50(t_end):
+    """w = 1 - e^(-t / tau) enters the 2 % band at tau ln 50 and never leaves it (also
+    when its tail has become w_final itself, or an ulp beside it)."""
+    tau, dt = 0.01, 1e-5
+    t = np.arange(0.0, t_end + dt / 2, dt)
+    w = 1.0 - np.exp(-t / tau)
+    assert sm.settling_time(t, w, 1.0, 0.0) == pytest.approx(tau * np.log(50.0), abs=dt)
+    ulp = np.where(w == 1.0, np.nextafter(1.0, 2.0), w)  # an ulp past w_final
+    assert sm.settling_time(t, ulp, 1.0, 0.0) == pytest.approx(tau * np.log(50.0), abs=dt)
+
+
+def test_settling_after_a_single_overshoot_is_where_the_envelope_says():
+    """w = 1 - e^(-x) (1 - 3x), x = t / tau (a critically damped loop with a zero):
+    one overshoot, then a one-sided approach. The settling time is the largest root
+    of e^(-x) |1 - 3x| = 0.02."""
+    from scipy.optimize import brentq
+
     tau, dt = 0.01, 1e-5
     t = np.arange(0.0, 0.2 + dt / 2, dt)
-    st = sm.settling_time(t, 1.0 - np.exp(-t / tau), 1.0, 0.0)
-    assert st == pytest.approx(tau * np.log(50.0), abs=dt)
+    w = 1.0 - np.exp(-t / tau) * (1.0 - 3.0 * t / tau)
+    x = brentq(lambda x: np.exp(-x) * (3 * x - 1) - 0.02, 2.0, 20.0)
+    assert sm.settling_time(t, w, 1.0, 0.0) == pytest.approx(tau * x, abs=dt)
 
 
 def test_settling_of_a_decaying_swing_lies_within_half_a_period_of_its_envelopes():
@@ -333,19 +350,21 @@ def test_settling_of_a_decaying_swing_lies_within_half_a_period_of_its_envelopes
     assert t_star - np.pi / om - dt <= st <= t_star + dt
 
 
-def test_a_swing_that_only_enters_the_band_at_the_end_has_not_settled():
+@pytest.mark.parametrize("ripple", [0.0, 1e-3])
+def test_a_swing_that_only_enters_the_band_at_the_end_has_not_settled(ripple):
     """A constant swing of 6 % about the steady state: the run ends just after the
     residual has come inside 2 % on its way through zero. The last sample is in the
-    band, but the next half-period takes it out again: not settled. With the run
-    ending after the swing turned back inside the band (a smaller swing, 1.5 %), it is."""
+    band, but the next half-period takes it out again: not settled, also with a ripple
+    of 0.1 % at 10 kHz on top. With the swing down to 1.5 % from t = 0.1 s on, inside
+    the band for many half periods, it has settled when the 6 % swing ended."""
     om, dt = 2 * np.pi * 150, 1e-5
     t = np.arange(0.0, 0.2 + dt / 2, dt)
     t_zero = 0.2 - 1e-4  # a zero of the residual 0.1 ms before the end
-    w = 1.0 - 0.06 * np.sin(om * (t - t_zero))
+    rip = ripple * np.sin(2 * np.pi * 1e4 * t)
+    w = 1.0 - 0.06 * np.sin(om * (t - t_zero)) + rip
     w[0] = 0.0  # the step: from 0 to 1
     assert abs(w[-1] - 1.0) < 0.02  # the last sample is in the band
     assert sm.settling_time(t, w, 1.0, 0.0) is None
-    # a swing of 1.5 % from t = 0.1 s on: inside the band for several whole swings
-    w2 = np.where(t < 0.1, w, 1.0 - 0.015 * np.sin(om * (t - t_zero)))
+    w2 = np.where(t < 0.1, w, 1.0 - 0.015 * np.sin(om * (t - t_zero)) + rip)
     st = sm.settling_time(t, w2, 1.0, 0.0)
-    assert st is not None and 0.09 < st <= 0.1 + dt
+    assert st is not None and 0.1 - np.pi / om <= st <= 0.1 + dt

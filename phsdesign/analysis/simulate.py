@@ -706,17 +706,19 @@ def settling_time(t, w, w_final, t_step, band=SETTLING_BAND):
     size of the step |w_final - w(t_step)|; None if the signal has not settled by the
     end of the horizon (or has no finite steady state, or diverged).
 
-    Staying is shown, not assumed from the last sample: a residual w - w_final that
-    oscillates (changes sign after the step) counts as settled only once the run shows
-    a whole swing inside the band after it entered it: it crosses w_final and turns
-    back (a peak of |w - w_final| with a fall after it) before the end. A residual that
-    only entered the band on its way down to w_final in the last moments of the run
-    would be out of it again half a period later. One that never changes sign (an
-    overdamped approach) settles when it enters the band."""
+    Staying is shown, not assumed from the last sample. A residual d = w - w_final that
+    swings about the steady state (it crosses from above half the band to below minus
+    half the band, or back, at least twice: :func:`_swings`) counts as settled only if
+    it stays in the band for at least the longest time it took, after the step, to go
+    from one side to the other (its slowest half swing): otherwise the run may have
+    ended on the way through zero of a swing still larger than the band. The half
+    band's hysteresis keeps ripple smaller than that, and a tail that rounds to
+    w_final, from counting as swings. A residual that crosses at most once (an
+    overdamped approach, a single overshoot) settles when it enters the band."""
     if w_final is None or not (np.isfinite(w_final) and np.all(np.isfinite(w))):
         return None
     k0 = int(np.argmin(np.abs(t - t_step)))
-    ww = w[k0:]
+    ww, tt = w[k0:], t[k0:]
     size = abs(w_final - ww[0])
     if size == 0:
         return 0.0
@@ -727,19 +729,19 @@ def settling_time(t, w, w_final, t_step, band=SETTLING_BAND):
     k = out[-1] + 1
     if k >= ww.size:
         return None
-    if np.any(np.signbit(d[1:]) != np.signbit(d[:-1])) and not _swing_seen(d[k:]):
+    flips = _swings(d, 0.5 * band * size)
+    if flips.size >= 2 and tt[-1] - tt[k] < np.max(np.diff(tt[flips])):
         return None
-    return float(t[k0 + k] - t[k0])
+    return float(tt[k] - tt[0])
 
 
-def _swing_seen(d: np.ndarray) -> bool:
-    """Whether residual ``d`` crosses zero and then has a peak of |d| followed by a
-    fall (an interior local maximum after its first sign change)."""
-    cross = np.nonzero(np.signbit(d[1:]) != np.signbit(d[:-1]))[0]
-    if cross.size == 0:
-        return False
-    a = np.abs(d[cross[0] + 1:])
-    return bool(np.any((a[1:-1] >= a[:-2]) & (a[1:-1] > a[2:])))
+def _swings(d: np.ndarray, h: float) -> np.ndarray:
+    """Indices where residual ``d`` reaches the other side of the dead band [-h, h]
+    from the side it was on last (a Schmitt trigger: what stays within the band, ripple
+    or round-off, flips nothing)."""
+    side = np.where(d > h, 1, np.where(d < -h, -1, 0))
+    idx = np.nonzero(side)[0]
+    return idx[1:][side[idx[1:]] != side[idx[:-1]]]
 
 
 # ------------------------------------------------------------------- energy balance
