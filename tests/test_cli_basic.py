@@ -78,6 +78,23 @@ def test_every_help_shows_its_text_as_written(runner):
         assert not odd, (name, odd)
 
 
+def test_every_option_help_keeps_its_brackets(runner):
+    """rich's help formatter takes "[s]", "[rad/s]" or "u[k]" for markup tags and drops
+    them: every bracketed part of every option's help text shows in --help."""
+    import re
+
+    import typer.main
+
+    for name, cmd in typer.main.get_command(app).commands.items():
+        res = runner.invoke(app, [name, "--help"], env={"COLUMNS": "100"},
+                            terminal_width=100)
+        shown = " ".join(res.stdout.replace("\u2502", " ").split())
+        for prm in cmd.params:
+            text = (getattr(prm, "help", None) or "").replace("\\[", "[")
+            for part in re.findall(r"\[[^\]]*\]", text):
+                assert " ".join(part.split()) in shown, (name, prm.name, part)
+
+
 def test_version(runner):
     result = runner.invoke(app, ["--version"])
     assert result.exit_code == 0

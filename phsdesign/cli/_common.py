@@ -23,6 +23,7 @@ import inspect
 import json
 import logging
 import os
+import re
 import sys
 from pathlib import Path
 
@@ -297,8 +298,6 @@ def _given(exc, param, args):
 def _usage_line(exc, exc_mod, args) -> str:
     """The one error line of a click usage error: the option (or argument, command),
     what it expects and what it found (as a ConfigError says it)."""
-    import re
-
     ctx = getattr(exc, "ctx", None)
     if ctx is not None and ctx.parent is not None:
         ui.command = ctx.info_name
@@ -356,6 +355,18 @@ JsonOpt = typer.Option(False, "--json", help="Print the machine-readable summary
 QuietOpt = typer.Option(False, "--quiet", "-q", help="Print only errors.")
 
 
+#: What rich's help formatter takes for a markup tag (rich.markup.escape's pattern):
+#: "[s]", "[rad/s]" or "u[k]" in a help text would vanish.
+_MARKUP_TAG = re.compile(r"(\\*)(\[[a-z#/@][^[]*?])")
+
+
+def _as_written(text):
+    """A help text escaped for rich's markup, so that --help shows it as written."""
+    if not isinstance(text, str):
+        return text
+    return _MARKUP_TAG.sub(lambda m: f"{m.group(1) * 2}\\{m.group(2)}", text)
+
+
 def _help_paragraphs(doc: str | None) -> str | None:
     """A command's docstring as its ``--help`` shows it: each paragraph on one line, so
     that the help's formatter wraps it to the terminal (typer's rich help keeps the
@@ -364,7 +375,8 @@ def _help_paragraphs(doc: str | None) -> str | None:
     if not doc:
         return doc
     paragraphs = inspect.cleandoc(doc).split("\n\n")
-    return "\n\n".join(" ".join(line.strip() for line in p.splitlines()) for p in paragraphs)
+    return _as_written("\n\n".join(" ".join(line.strip() for line in p.splitlines())
+                                    for p in paragraphs))
 
 
 def command(name: str | None = None):
@@ -381,6 +393,11 @@ def command(name: str | None = None):
             raise typer.Exit(code)
 
         sig = inspect.signature(fn)
+        for prm in sig.parameters.values():  # typer's OptionInfo / ArgumentInfo, some
+            info = prm.default  # shared by several commands: escaped once
+            if hasattr(info, "help") and not getattr(info, "_phs_as_written", False):
+                info.help = _as_written(info.help)
+                info._phs_as_written = True
         extra = [inspect.Parameter("json_", inspect.Parameter.KEYWORD_ONLY, default=JsonOpt,
                                    annotation="bool"),
                  inspect.Parameter("quiet", inspect.Parameter.KEYWORD_ONLY, default=QuietOpt,

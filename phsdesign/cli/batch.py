@@ -28,7 +28,7 @@ def robust(
                                        "Kelvin-Voigt retardation times too, log-uniform."),
     simulate_: bool = typer.Option(False, "--simulate", help="Also the paper-scenario "
                                    "metrics of every sample."),
-    seed: int = typer.Option(0, "--seed", help="Random seed (sample i uses \\[seed, i])."),
+    seed: int = typer.Option(0, "--seed", help="Random seed (sample i uses [seed, i])."),
     jobs: int | None = typer.Option(None, "--jobs", "-j", help="Parallel workers "
                                     "(default: number of cores)."),
     executor: str = typer.Option("process", "--executor", help="process or dask."),
