@@ -14,10 +14,10 @@
 - ``exact tapered beam (process, default band)``: TAPERED below, band 3.2e6 rad/s, 196
   roots (issue 22: target 30 s; 120 s before the step polynomial, the Taylor
   exponential and the coarse search of :mod:`phsdesign.analysis.pde_spectrum`).
-- REPORTS: ``exact``'s estimate (made before the work, :func:`phsdesign.analysis.pde_spectrum.
-  estimate_seconds`) against the time and the Magnus steps measured, for the general
-  string and the tapered beam at its default band and at 1e6 rad/s (issue 22: within
-  3x).
+- REPORTS: ``exact``'s estimate (made before the work, :func:`phsdesign.analysis.
+  spectrum_cost.estimate_seconds`) against the time and the Magnus steps measured,
+  for the general string and the tapered beam at its default band and at 1e6 rad/s
+  (issue 22: within 3x).
 """
 
 import os

@@ -73,8 +73,8 @@ class Heartbeat:
     INFO lines on stderr, terminal or not, with --json too, and none with --quiet; a
     library caller sees them only if it configures logging). The fraction is the
     segment steps done (``ExactPlant.work``) over those
-:func:`~phsdesign.analysis.spectrum_cost.work_model` predicts;
-    the stage in parentheses is what the search does now (:func:`_stage`)."""
+    :func:`~phsdesign.analysis.spectrum_cost.work_model` predicts; the stage in
+    parentheses is what the search does now (:func:`_stage`)."""
 
     def __init__(self, label: str, P, total: float):
         self.label, self.P = label, P
