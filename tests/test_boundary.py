@@ -203,6 +203,85 @@ def test_body_energy_is_part_of_the_hamiltonian():
     assert (P.C @ x)[0] == pytest.approx(v, rel=1e-14)
 
 
+
+# ------------------------------------------------ a body driven from the other end
+# A rigid body at one end and an effort port at the other on the same pair: the pair is
+# integrated as the paper's (momenta continuous), the body's inertia joins the end node
+# (galerkin.merged_bodies). The references are the frequency equations of
+# reference_frequencies.py, in displacement form.
+MERGED_STRING = [
+    ({"left": {"condition": "free", "body": {"mass": 0.3}}, "right": ["force"]},
+     {"mass": 0.3}, "free"),
+    ({"left": ["force"], "right": {"ports": ["force"], "body": {"mass": 0.3}}},
+     "free", {"mass": 0.3}),
+]
+
+
+@pytest.mark.parametrize("bnd, rl, rr", MERGED_STRING, ids=["load-left", "body-port-right"])
+def test_a_body_driven_from_the_other_end_has_the_strings_frequencies(bnd, rl, rr):
+    """Spectral: the frequencies of the string with the body to round-off, and its one
+    rigid mode; the body has no state of its own. fem of degree 2: order 4."""
+    _, P = _plant("wave", bnd, n_c=80)
+    w, zeros = _frequencies(P, 6)
+    want = ref.string_frequencies(rl, rr, 6, 1.0, 1.0, 1.0)
+    np.testing.assert_allclose(w, want, rtol=1e-11)
+    assert zeros == ref.string_rigid_modes(rl, rr) == 1
+    assert P.body_states.stop == P.body_states.start
+    assert P.basis.merged_bodies == tuple(
+        (end, 0) for end in ("left", "right") if isinstance(bnd[end], dict))
+    errs = [np.abs(_frequencies(_plant("wave", bnd, n_c=n, disc={"method": "fem",
+                                                                 "degree": 2})[1], 6)[0]
+                   / want - 1).max() for n in (40, 80)]
+    assert 3.6 < np.log2(errs[0] / errs[1]) < 4.6, errs
+
+
+@pytest.mark.parametrize("disc", ["spectral", {"method": "fem", "degree": 2, "mass": "lumped"}])
+def test_a_root_driven_beam_with_a_tip_body_has_the_timoshenko_frequencies(disc):
+    """The paper's beam driven by force and torque at its root, free at the tip with a
+    body (mass and inertia): the Timoshenko frequency equation with the body's inertia
+    terms, and the beam's two rigid modes."""
+    body = {"mass": 0.05, "inertia": 2.0e-6}
+    _, P = _plant("timoshenko", {"left": ["force", "torque"],
+                                 "right": {"condition": "free", "body": body}},
+                  n_c=120 if disc == "spectral" else 480, disc=disc,
+                  parameters=BEAM, domain=[0.0, 0.3])
+    w, zeros = _frequencies(P, 6)
+    want = ref.timoshenko_frequencies("free", body, 6, L=0.3, **BEAM)
+    np.testing.assert_allclose(w, want, rtol=1e-11 if disc == "spectral" else 1e-3)
+    assert zeros == ref.rigid_modes("free", body, 0.3) == 2
+
+
+@pytest.mark.parametrize("bnd", [b for b, _, _ in MERGED_STRING], ids=["load-left",
+                                                                      "body-port-right"])
+@pytest.mark.parametrize("disc", ["spectral", "fem"])
+def test_a_merged_bodys_momentum_and_energy(bnd, disc):
+    """The total momentum, the field's plus the body's m v(end), rises at rate u under
+    each force (on the body or at the other end) and is conserved without input; the
+    energy of the end moving at v with the field's strain at rest holds the body's
+    m v^2 / 2."""
+    _, P = _plant("wave", bnd, n_c=40, disc=disc)
+    end = "left" if isinstance(bnd["left"], dict) else "right"
+    zb = P.pde.domain[0 if end == "left" else 1]
+    m = 0.3
+    v_row = np.zeros(P.n)  # the end's velocity e_p(end) = L_p z_p(end) (rho = 1)
+    v_row[P.block(1)] = P.basis.values(1, np.array([zb]))[0]
+    mom = _integral_rows(P, 1) + m * v_row
+    for j in range(P.m):
+        assert mom @ P.B[:, j] == pytest.approx(1.0, rel=1e-12), P.pde.port_list[j]
+    assert np.abs(mom @ P.A).max() < 1e-10 * np.abs(P.A).max()
+    # a rigid translation at v (every nodal co-energy v, the strain 0): H holds the
+    # body's m v^2 / 2 beside the string's (length 1, rho 1), and every output is v
+    v = 1.3
+    T = P.basis.T[1]  # energy coordinates -> nodal co-energy coefficients
+    e = np.full(P.block(1).stop - P.block(1).start, v)
+    x = np.zeros(P.n)
+    x[P.block(1)] = e / T if T.ndim == 1 else np.linalg.solve(T, e)
+    np.testing.assert_allclose(P.basis.values(1, np.linspace(*P.pde.domain, 7)) @ x[P.block(1)],
+                               v, rtol=1e-12)
+    assert P.energy(x) == pytest.approx(0.5 * (1.0 + m) * v * v, rel=1e-12)
+    np.testing.assert_allclose(P.C @ x, v, rtol=1e-12)
+
+
 # --------------------------------------------------------------------- config
 def test_paper_configuration_resolves_as_before():
     """The resolved boundary of the shipped configs is the form earlier versions wrote
@@ -249,7 +328,8 @@ def test_example_configs_design_and_ports(tmp_path):
     states."""
     want = {"beam_tip_body": ("force", "torque"),
             "beam_both_ends": ("left.force", "left.torque", "right.force", "right.torque"),
-            "beam_hub": ("torque",), "wave_free": ("force",), "transmission_line": ("q",)}
+            "beam_hub": ("torque",), "wave_free": ("force",), "transmission_line": ("q",),
+            "beam_arm_payload": ("torque",)}
     for name, ports in want.items():
         cfg = config_mod.load_config(f"configs/{name}.yaml")
         assert tuple(config_mod.plant_ports(cfg["plant"])) == ports
@@ -316,6 +396,29 @@ def test_every_command_on_a_general_plant_and_rigid_modes(tmp_path):
     assert r.exit_code == 0, r.output
     r = _cli("digital", w, "--dt", "1e-2", "--nc", "40", "--out", tmp_path / "dig")
     assert r.exit_code in (0, 1), r.output      # a verdict, not a refused sample time
+
+
+def test_every_command_on_a_merged_body(tmp_path):
+    """The arm with a payload (a body merged into the tip node on the torque's pair, a
+    body state on the other): design, verify, simulate, reduce, robust (which perturbs
+    the payload), digital and exact (the PDE loop, certified) all run."""
+    d = tmp_path / "arm"
+    small = ["--set", "plant.n_c=40"]
+    r = _cli("design", "configs/beam_arm_payload.yaml", *small, "--out", d, "--no-plot")
+    assert r.exit_code == 0, r.output
+    r = _cli("verify", d, "--nc", "80")
+    assert r.exit_code == 0 and "stable" in r.stdout, r.output
+    r = _cli("simulate", d, "--nc", "60", "--t-end", "0.3", "--out", tmp_path / "sim")
+    assert r.exit_code == 0, r.output
+    r = _cli("reduce", d, "--order", "8", "--nc", "60", "--out", tmp_path / "red")
+    assert r.exit_code == 0, r.output
+    r = _cli("robust", d, "--samples", "2", "--nc", "40", "--jobs", "1",
+             "--out", tmp_path / "rob")
+    assert r.exit_code == 0, r.output
+    r = _cli("digital", d, "--dt", "1e-5", "--nc", "60", "--out", tmp_path / "dig")
+    assert r.exit_code in (0, 1), r.output      # a verdict, not a refused sample time
+    r = _cli("exact", d, "--band", "3e4", "--no-plot", "--out", tmp_path / "ex")
+    assert r.exit_code == 0 and "certified" in r.stdout, r.output
 
 
 def test_review_refusals_and_names():

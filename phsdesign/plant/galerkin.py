@@ -189,6 +189,9 @@ class GalerkinBasis(ElementBasis):
     #: fields (T is then unused); None for a diagonal L
     T_state: np.ndarray | None = None
     offsets: tuple = ()
+    #: (end, pair index) of the rigid bodies merged into an end node
+    #: (:func:`merged_bodies`): no states of their own.
+    merged_bodies: tuple = ()
 
     def state_values(self, i: int, z) -> np.ndarray:
         """(len(z), fields): energy variable ``i`` at ``z`` as a map of the whole field
@@ -415,27 +418,42 @@ def schemes(pde: PortHamiltonianPDE) -> list:
     efforts natural, strains L2 and momenta H1; the paper's configuration) or ``B``
     (the strain equation's: flows natural, strains H1 and momenta L2), and the essential
     ends (left, right) of its H1 variable. An end that gives an effort through a port
-    needs A; one that gives a flow through a port or a body needs B."""
+    needs A; one that gives a flow through a port or a body needs B, except a body
+    with an effort port at the other end: then A, with the body's mass merged into the
+    end node of the momentum (:func:`merged_bodies`)."""
     out = []
     for k, (q, pm) in enumerate(pde.pairs):
         ends = [pde.terminations[e][k] for e in ("left", "right")]
         need_a = [t.given == "effort" and t.port is not None for t in ends]
-        need_b = [t.given == "flow" and (t.port is not None or t.body is not None)
-                  for t in ends]
-        if any(need_a) and any(need_b):
+        flow_port = [t.given == "flow" and t.port is not None and t.body is None
+                     for t in ends]
+        body = [t.body is not None for t in ends]
+        if any(need_a) and any(flow_port):
             names = (pde.variables[q], pde.variables[pm])
             raise ConfigError("plant.boundary", "on each conjugate pair, ports of one "
-                              "causality (an effort given at one end and a flow or a body "
-                              "at the other need a domain split, not built)",
+                              "causality (an effort given at one end and a flow at the "
+                              "other need a domain split, not built)",
                               f"pair {names}: an effort port at the "
-                              f"{'left' if need_a[0] else 'right'} end and a flow port or "
-                              f"body at the {'left' if need_b[0] else 'right'} end")
-        if any(need_b):
+                              f"{'left' if need_a[0] else 'right'} end and a flow port at "
+                              f"the {'left' if flow_port[0] else 'right'} end")
+        if any(flow_port) or (any(body) and not any(need_a)):
             out.append(("B", tuple(t.given == "effort" and t.port is None for t in ends)))
         else:
             out.append(("A", tuple(t.given == "flow" and t.port is None and t.body is None
                                    for t in ends)))
     return out
+
+
+def merged_bodies(pde: PortHamiltonianPDE, sch=None) -> tuple:
+    """(end, pair index) of the rigid bodies on a pair integrated as the paper's (scheme
+    A: momenta H1, efforts natural), which it has where an effort port drives the
+    other end. Such a body is no state of its own: rigidly attached, it moves with the
+    end, and its inertia m joins the end node of the momentum's co-energy mass
+    (int psi L_p^-1 psi + m sigma^2 at the end, sigma = P1[q, p]: the body's velocity
+    is sigma e_p(end)), as a tip mass joins a finite element model; a port on it is the
+    end's effort port. The other bodies are states coupled by a gyrator (scheme B)."""
+    sch = schemes(pde) if sch is None else sch
+    return tuple((end, k) for end, k, _, _ in pde.bodies if sch[k][0] == "A")
 
 
 def discretize(pde: PortHamiltonianPDE, N: int, method: str = "fem", degree: int | None = 1,
@@ -530,14 +548,25 @@ def discretize(pde: PortHamiltonianPDE, N: int, method: str = "fem", degree: int
     # a co-energy variable (H1 with piecewise coefficients): its mass int psi L^-1 psi
     # = C C^T, and e^ = C^-T x, so Y_i = T_i = C_i^-T
     inv_L = [None] * n
-    if breaks:
-        for i in range(n):
-            if spaces[i] == "H1":
-                inv_L[i] = (lambda z, f=pde.L_diag[i]: 1.0 / np.asarray(f(z), float))
+    merged = merged_bodies(pde, sch)
+    if merged and getattr(pde, "coupled", False):
+        raise ConfigError("plant.boundary", "a rigid body on a pair driven by an effort "
+                          "at its other end with a diagonal L (a full L with it is not "
+                          "built)", f"a body at the {merged[0][0]} end and a full L")
+    end_mass = [np.zeros(sz) for sz in sizes]  # merged bodies: m sigma^2 at the end node
+    for end, k in merged:
+        q, pm = pde.pairs[k]
+        node = 0 if end == "left" else sizes[pm] - 1
+        end_mass[pm][node] += float(pde.terminations[end][k].body) * float(pde.P1[q, pm]) ** 2
+    for i in range(n):
+        if spaces[i] == "H1" and (breaks or end_mass[i].any()):
+            inv_L[i] = (lambda z, f=pde.L_diag[i]: 1.0 / np.asarray(f(z), float))
     Ys, Ts = [], []
     for i in range(n):
         if inv_L[i] is not None:
             Mc = form(i, i, inv_L[i])
+            if end_mass[i].any():
+                Mc = Mc + sps.diags(end_mass[i])
             if lumped:
                 md = Mc.diagonal()
                 if not np.all(np.isfinite(md)) or md.min() <= 0:
@@ -700,16 +729,13 @@ def discretize(pde: PortHamiltonianPDE, N: int, method: str = "fem", degree: int
         return out
 
     plist = pde.port_list
-    bodies = pde.bodies
+    bodies = [bd for bd in pde.bodies if (bd[0], bd[1]) not in merged]
     nb = len(bodies)
     nc = nf + nb
     B = np.zeros((nc, len(plist)))
-    body_of = {}
-    for j, (end, k, _, _) in enumerate(bodies):
-        body_of[(end, k)] = j
     for j, port in enumerate(plist):
-        if port.given == "body":
-            continue
+        if port.given == "body" and (port.end, port.pair) not in merged:
+            continue  # the effort on a body state (below)
         B[:nf, j] = to_energy(end_column(port.pair, port.end))
     if nb:
         Cb = np.zeros((nf, nb))
@@ -759,7 +785,7 @@ def discretize(pde: PortHamiltonianPDE, N: int, method: str = "fem", degree: int
     basis = GalerkinBasis(method, edges, p, mass, tuple(kinds), tuple(Ts), rules,
                           tuple(spaces), tuple(drops),
                           tuple(inv_L) if any(f is not None for f in inv_L) else (),
-                          Tg, tuple(int(o) for o in offsets))
+                          Tg, tuple(int(o) for o in offsets), merged)
     grid = {name: basis.node_positions(i) for i, name in enumerate(pde.variables)}
     # h: the element length of fem; for the one spectral element the mean spacing of its
     # N functions, so that orders fitted against h (exact's convergence table) see N grow

@@ -169,7 +169,8 @@ def left_motion(P: PHSystem) -> list[dict]:
         raise ValueError("the staggered grid represents a held left end only")
     a, _ = pde.domain
     z = nodes(P)
-    bodies = list(pde.bodies)
+    merged = set(getattr(P.basis, "merged_bodies", ()))  # bodies without states
+    bodies = [bd for bd in pde.bodies if (bd[0], bd[1]) not in merged]
     b0 = P.body_states.start if hasattr(P, "body_states") else P.n - len(bodies)
     out = []
     for k, t in enumerate(pde.terminations["left"]):
@@ -181,7 +182,7 @@ def left_motion(P: PHSystem) -> list[dict]:
             q, p = pde.pairs[k]
         sigma = float(pde.P1[q, p])
         vx, vu = np.zeros(P.n), np.zeros(P.m)
-        if t.body is not None:
+        if t.body is not None and ("left", k) not in merged:
             j = next(i for i, bd in enumerate(bodies) if bd[0] == "left" and bd[1] == k)
             vx[b0 + j] = 1.0 / (sigma * np.sqrt(t.body))
         elif t.given == "flow":  # a velocity-driven port: u = sigma e_p(a)
@@ -189,7 +190,7 @@ def left_motion(P: PHSystem) -> list[dict]:
         elif pde.name == "euler_bernoulli":  # the velocity field's value or slope at a
             vx[P.block(0)] = P.basis.end_value(0, "left", derivative=k,
                                                L=float(pde.L_at(0, np.array([a]))[0]))
-        else:  # free or force-driven: the momentum field's co-energy at a
+        else:  # free, force-driven or a merged body: the momentum's co-energy at a
             vals = P.basis.values(p, np.array([a]))[0]
             vx[P.block(p)] = float(pde.L_at(p, np.array([a]))[0]) * vals
         if k == 0:
