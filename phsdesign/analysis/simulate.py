@@ -670,8 +670,11 @@ class Simulation:
                     else "") + f", {sc.n_steps + 1} samples, dt = {sc.dt:g} s"]
         if self.displacement:
             st = p["settling_time_2pct"]
-            lines.append(f"  tip w(b, t_end) = {p['final_tip_displacement']:.6g} m (steady "
-                         f"state {p['steady_state_tip_displacement']:.6g} m), 2% settling "
+            ss = p["steady_state_tip_displacement"]
+            lines.append(f"  tip w(b, t_end) = {p['final_tip_displacement']:.6g} m ("
+                         + (f"steady state {ss:.6g} m" if ss is not None and np.isfinite(ss)
+                            else "no steady state: the loop drifts under this reference")
+                         + "), 2% settling "
                          + (f"{st:.4g} s after t = {sm['step_time']:g} s" if st is not None
                             else "not shown by t_end"))
         line = f"  energy at t_end {p['energy_end']:.4g} J"

@@ -36,8 +36,10 @@ def _with_unit(value, port) -> str:
 
 
 def _mark_steps(ax, sim, label: bool = True):
-    """Dotted vertical lines at the reference switches, labelled with r."""
+    """Dotted vertical lines at the reference switches, labelled with r (each label a
+    line lower than the one before: close switches would write over each other)."""
     sc = sim.scenario
+    shown = 0
     for k, port, value in sc.reference:
         if 0 < k < sc.n_steps:
             t = k * sc.dt
@@ -46,8 +48,9 @@ def _mark_steps(ax, sim, label: bool = True):
                 continue
             ax.annotate(f"r: {port} {_with_unit(value, port)}", (t, 1.0),
                         xycoords=("data", "axes fraction"),
-                        xytext=(3, -3), textcoords="offset points", va="top", fontsize=7,
-                        color="0.35")
+                        xytext=(3, -3 - 9 * shown), textcoords="offset points", va="top",
+                        fontsize=7, color="0.35")
+            shown += 1
 
 
 def _design_label(sim, i, many):
