@@ -251,6 +251,27 @@ def test_a_root_driven_beam_with_a_tip_body_has_the_timoshenko_frequencies(disc)
     assert zeros == ref.rigid_modes("free", body, 0.3) == 2
 
 
+@pytest.mark.parametrize("sigma", [2.0, -0.5])
+def test_a_merged_body_on_the_general_class_follows_the_sign_table(sigma):
+    """The general class with P1 = [[0, sigma], [sigma, 0]]: the body's velocity is
+    sigma e_p(a), so its m v^2 / 2 is m sigma^2 e_p(a)^2 / 2. The model's frequencies
+    are the exact plant's (transfer-matrix spectrum, certified), to 1e-9."""
+    from phsdesign.analysis.pde_spectrum import plant_spectrum
+    from phsdesign.plant.exact import exact_plant
+
+    cfg, P = _plant("general", {"left": {"condition": "free", "body": {"p": 0.3}},
+                                "right": ["q"]}, n_c=80,
+                    variables=["q", "p"], kinds=["strain", "momentum"],
+                    P1=[[0, sigma], [sigma, 0]], P0=[[0, 0], [0, 0]], G0=[[0, 0], [0, 0]],
+                    L=[1.5, 0.8])
+    assert P.basis.merged_bodies == (("left", 0),)
+    w, _ = _frequencies(P, 6)
+    zs = plant_spectrum(exact_plant(cfg), 1.1 * w[-1])
+    assert zs.certified
+    r = np.sort(np.asarray(zs.roots).imag)
+    np.testing.assert_allclose(w, r[r > 1e-6][:6], rtol=1e-9)
+
+
 @pytest.mark.parametrize("bnd", [b for b, _, _ in MERGED_STRING], ids=["load-left",
                                                                       "body-port-right"])
 @pytest.mark.parametrize("disc", ["spectral", "fem"])
