@@ -81,6 +81,10 @@ EXTRA_STATES = {
     "beam_hub": 1,          # w held at the hub (0), rotation free at the tip (0); 1 body
     "wave_free": 1,         # free-free string: +1
     "transmission_line": 1,  # V = 0 at 0 and V driven at 1: effort-natural, +1
+    # translation: pinned (held w) and the payload's mass, flow-natural: +1, 1 body;
+    # rotation: torque against the payload's inertia, effort-natural with the inertia
+    # merged into the tip node: +1, no state
+    "beam_arm_payload": 3,
 }
 
 
