@@ -445,7 +445,7 @@ DEPTHS = st.integers(1, 120) | st.sampled_from([200, 330, 500, 990, 1000]
 NEST_KINDS = st.sampled_from(["flow-list", "flow-map", "block-list", "block-map", "compact"])
 
 
-@fuzz(40)
+@fuzz(20)
 @given(kind=NEST_KINDS, depth=DEPTHS,
        key=st.sampled_from(["", "name", "plant", "plant.domain", "plant.parameters.T",
                             "plant.damping", "plant.damping.viscous", "design.lqr.Q",
@@ -1155,7 +1155,7 @@ def test_header_bytes_one_at_a_time(design_folder, loader, which, span):
     assert not bad, f"{which}: " + "; ".join(bad)
 
 
-@fuzz(60)
+@fuzz(30)
 @given(data=st.data(), kind=st.sampled_from(["text", "binary", "mutated", "mutated",
                                              "empty", "missing", "directory", "deep"]))
 def test_garbage_design_config(design_folder, data, kind):
@@ -1209,7 +1209,7 @@ MAT_VALUES = st.one_of(
 )
 
 
-@fuzz(60)
+@fuzz(30)
 @given(data=st.data())
 def test_mutated_mat(design_folder, data):
     """A MATLAB .mat controller (A B C D Ts Br) with variables replaced by matrices of

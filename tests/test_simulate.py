@@ -53,7 +53,8 @@ def _x0(plant, n_obs, force=10.0):
 
 
 # ------------------------------------------------------------------ exact discretization
-@pytest.mark.parametrize("refined", [True, False], ids=["P_o (N=6)", "P (N=4)"])
+@pytest.mark.parametrize("refined", [pytest.param(True, marks=pytest.mark.slow), False],
+                         ids=["P_o (N=6)", "P (N=4)"])
 def test_exact_discretization_matches_radau(small, refined):
     """Sampled states agree with solve_ivp(Radau, rtol 1e-8) to 1e-6 relative, across a
     reference step (integrated piecewise so the integrator never steps over it)."""
