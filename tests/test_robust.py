@@ -95,6 +95,33 @@ def test_same_seed_same_results_with_one_and_two_jobs_and_resume(beam1, tmp_path
     assert len(list((tmp_path / "a" / "points").glob("*.json"))) == 9
 
 
+def test_a_resume_redoes_samples_of_older_code(beam1, tmp_path):
+    """robust reuses a stored sample only when this code wrote it (its stamp): one
+    without a stamp, or of another phsdesign version, is redone, and gives what the
+    first run gave."""
+    from phsdesign.batch import executor
+
+    spec = R.RobustSpec(samples=3, spread=0.3, n_c=80, seed=11)
+    a = run_robust(beam1, spec, tmp_path / "a", jobs=1, progress=False)
+    files = sorted((tmp_path / "a" / "points").glob("*.json"))
+    assert len(files) == 3
+    stamps = [json.loads(f.read_text()).get("code") for f in files]
+    assert stamps == [executor.point_stamp()] * 3
+    old = json.loads(files[0].read_text())
+    del old["code"]
+    old["rows"][0]["abscissa"] = 1e9  # a number the current code would not give
+    files[0].write_text(json.dumps(old))
+    other = json.loads(files[1].read_text())
+    other["code"] = {**other["code"], "phsdesign": "0.0.1"}
+    files[1].write_text(json.dumps(other))
+    mtime = files[2].stat().st_mtime_ns
+    b = run_robust(beam1, spec, tmp_path / "a", jobs=1, progress=False)
+    assert b.rows == a.rows and b.samples == a.samples
+    assert files[2].stat().st_mtime_ns == mtime  # the current one was read back
+    assert all(json.loads(f.read_text()).get("code") == executor.point_stamp()
+               for f in files)
+
+
 def test_damping_draws_retardation_times():
     cfg = phsdesign.load_config(CONFIGS / "wave.yaml")
     spec = R.RobustSpec(samples=2, spread=0.1, damping=(1e-4, 1e-3))

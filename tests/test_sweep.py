@@ -122,6 +122,41 @@ def test_interrupted_sweep_resumes(tmp_path):
     assert all(r["status"] == "ok" for r in res.rows)
 
 
+def test_a_resume_redoes_the_points_of_older_code(tmp_path, monkeypatch):
+    """A stored point is reused only when the code that wrote it is this code (its stamp):
+    a point without one (before the stamp) or of another point format is redone, and
+    what is redone is what a fresh run gives; a new format redoes every point."""
+    from phsdesign.batch import executor
+
+    base = tmp_path / "b.yaml"
+    base.write_text(BEAM.read_text().replace("n_c: 80", f"n_c: {NC}"))
+    spec = sweep_mod.SweepSpec(config=base, grid={"design.R_c": [1.0, 2.0, 4.0]})
+    out = tmp_path / "o"
+    first = sweep_mod.run_sweep(spec, out, jobs=1, progress=False)
+    stored = {r["config_hash"]: out / "points" / f"{r['config_hash']}.json"
+              for r in first.rows}
+    assert all(json.loads(f.read_text())["code"] == executor.point_stamp()
+               for f in stored.values())
+    h0, h1, _ = (r["config_hash"] for r in first.rows)
+    old = json.loads(stored[h0].read_text())
+    del old["code"]  # as stored before the stamp
+    old["alpha"] = -1.0  # a number the current code would not give
+    stored[h0].write_text(json.dumps(old))
+    other = json.loads(stored[h1].read_text())
+    other["code"] = {**other["code"], "point_format": executor.POINT_FORMAT - 1}
+    stored[h1].write_text(json.dumps(other))
+    again = sweep_mod.run_sweep(spec, out, jobs=1, progress=False)
+    assert [r["skipped"] for r in again.rows] == [False, False, True]
+    assert again.rows[0]["alpha"] == first.rows[0]["alpha"] == 1.0
+    for a, b in zip(first.rows, again.rows, strict=True):
+        assert a["min_eig_Qc"] == b["min_eig_Qc"]
+    monkeypatch.setattr(executor, "POINT_FORMAT", executor.POINT_FORMAT + 1)
+    bumped = sweep_mod.run_sweep(spec, out, jobs=1, progress=False)
+    assert not any(r["skipped"] for r in bumped.rows)
+    assert all(json.loads(f.read_text())["code"]["point_format"] == executor.POINT_FORMAT
+               for f in stored.values())
+
+
 def test_bad_point_does_not_lose_others(tmp_path):
     base = tmp_path / "b.yaml"
     base.write_text(BEAM.read_text().replace("n_c: 80", f"n_c: {NC}"))

@@ -201,6 +201,28 @@ def _stop_pool(ex):
         p.join(KILL_AFTER_S)
 
 
+#: What the numbers of a stored point mean (robust's samples and sweep's rows in
+#: ``points/``). Bump it with any change of phsdesign that changes a stored number's
+#: definition: 2 since the settling rule by the residual's own swings (2026-12-20). A
+#: resume reuses only points of the same stamp (:func:`is_current`); those of older code
+#: are redone, never listed beside new ones.
+POINT_FORMAT = 2
+
+
+def point_stamp() -> dict:
+    """The ``code`` entry of a stored point: phsdesign's version and :data:`POINT_FORMAT`."""
+    from .. import __version__
+
+    return {"phsdesign": __version__, "point_format": POINT_FORMAT}
+
+
+def is_current(point) -> bool:
+    """Whether a stored point (its JSON) was written by code whose numbers mean what this
+    code's do (:func:`point_stamp`); a point of an older phsdesign, or without a stamp
+    (before 2026-12-25), is not."""
+    return isinstance(point, dict) and point.get("code") == point_stamp()
+
+
 def snapshot(folder) -> dict:
     """{file name: (inode, mtime_ns)} of the files in ``folder`` now ({} if none): a
     batch run's points before it starts (:func:`written_since`)."""

@@ -30,7 +30,14 @@ import numpy as np
 from ..analysis import robust as R
 from ..errors import ConfigError
 from ..spec import config as config_mod
-from .executor import Interrupted, run_tasks, snapshot, written_since
+from .executor import (
+    Interrupted,
+    is_current,
+    point_stamp,
+    run_tasks,
+    snapshot,
+    written_since,
+)
 
 
 def _fingerprint(ctrl) -> str:
@@ -60,18 +67,20 @@ def _task(cfg, spec, i, controllers, design_cfg, points_dir, key, force, expect=
     sample = R.draw(cfg, spec, i)
     design_model = config_mod.build_plant(design_cfg) if design_cfg is not None else None
     rows = R.evaluate(cfg, sample, controllers, spec, design_model)
-    res = {"sample": {k: v for k, v in sample.items() if k != "overrides"}, "rows": rows}
+    res = {"sample": {k: v for k, v in sample.items() if k != "overrides"}, "rows": rows,
+           "code": point_stamp()}
     io.save_point(target.parent.parent, target, res, expect)  # not into a re-design
     return res
 
 
 def _read_point(target: Path) -> dict | None:
-    """The sample stored at ``target``, or None: none, unreadable, or of an older format
-    (a point stored before rows had a domain holds max Re z of a sampled-data loop as
-    its abscissa: redone)."""
+    """The sample stored at ``target``, or None: none, unreadable, or written by older
+    code (:func:`~phsdesign.batch.executor.is_current`: a settling time of the old rule,
+    say, or max Re z of a sampled-data loop as its abscissa from before rows had a
+    domain): redone."""
     try:
         done = json.loads(target.read_text())
-        if all("domain" in r for r in done["rows"]):
+        if is_current(done) and isinstance(done["rows"], list):
             return done
     except (OSError, ValueError, KeyError, TypeError):
         pass

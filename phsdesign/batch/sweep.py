@@ -31,7 +31,15 @@ import yaml
 from ..errors import AssumptionError, ConfigError, SolverError
 from ..paths import check_path
 from ..spec import config as config_mod
-from .executor import Interrupted, recovered, run_tasks, snapshot, written_since
+from .executor import (
+    Interrupted,
+    is_current,
+    point_stamp,
+    recovered,
+    run_tasks,
+    snapshot,
+    written_since,
+)
 
 SWEEP_FILE_KEYS = ("config", "grid", "verify_nc", "name")
 CSV_FIELDS = ("status", "reason", "alpha", "riccati_residual", "min_eig_Qc", "abscissa_A_BK",
@@ -138,14 +146,15 @@ def _point_hash(cfg, verify_nc) -> str:
 
 
 def _read_row(target: Path, errors: bool = False) -> dict | None:
-    """The row stored at ``target``, or None: none, unreadable, or (unless ``errors``)
-    an unexpected error, which a resume redoes (it may be transient: memory, a killed
-    worker; a failed assumption or an invalid point is a result and is kept)."""
+    """The row stored at ``target``, or None: none, unreadable, written by older code
+    (:func:`~phsdesign.batch.executor.is_current`), or (unless ``errors``) an unexpected
+    error, which a resume redoes (it may be transient: memory, a killed worker; a failed
+    assumption or an invalid point is a result and is kept)."""
     import json
 
     try:
         old = json.loads(target.read_text())
-        if isinstance(old, dict) and (errors or old.get("status") != "error"):
+        if is_current(old) and (errors or old.get("status") != "error"):
             return old
     except (OSError, ValueError):
         pass
@@ -234,6 +243,7 @@ def run_point(config_path: str, overrides: dict, verify_nc, points_dir: str,
         row.update(status="error", reason=f"{type(exc).__name__}: {exc}")
     row["wall_time_s"] = time.perf_counter() - t0
     row["skipped"] = False
+    row["code"] = point_stamp()
     io.save_point(target.parent.parent, target, row)  # not during a swap of the folder
     return row
 
