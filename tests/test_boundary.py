@@ -301,6 +301,13 @@ def test_a_merged_bodys_momentum_and_energy(bnd, disc):
                                v, rtol=1e-12)
     assert P.energy(x) == pytest.approx(0.5 * (1.0 + m) * v * v, rel=1e-12)
     np.testing.assert_allclose(P.C @ x, v, rtol=1e-12)
+    # the left end (a merged body, or force-driven) moves with the field's velocity
+    # there, whatever the inputs (the body's velocity was once read as an input's)
+    from phsdesign.plant import reconstruct as rc
+
+    (mo,) = rc.left_motion(P)
+    assert mo["x"] @ x == pytest.approx(v, rel=1e-12)
+    assert not mo["u"].any()
 
 
 # --------------------------------------------------------------------- config

@@ -185,7 +185,7 @@ def left_motion(P: PHSystem) -> list[dict]:
         if t.body is not None and ("left", k) not in merged:
             j = next(i for i, bd in enumerate(bodies) if bd[0] == "left" and bd[1] == k)
             vx[b0 + j] = 1.0 / (sigma * np.sqrt(t.body))
-        elif t.given == "flow":  # a velocity-driven port: u = sigma e_p(a)
+        elif t.given == "flow" and t.body is None:  # a velocity port: u = sigma e_p(a)
             vu[t.port] = 1.0 / sigma
         elif pde.name == "euler_bernoulli":  # the velocity field's value or slope at a
             vx[P.block(0)] = P.basis.end_value(0, "left", derivative=k,
