@@ -85,6 +85,10 @@ EXTRA_STATES = {
     # rotation: torque against the payload's inertia, effort-natural with the inertia
     # merged into the tip node: +1, no state
     "beam_arm_payload": 3,
+    # Euler-Bernoulli: the velocity's C1 space has N + 2 functions (value and slope at
+    # both ends) against N curvatures; the pinned hub holds w_t (-1); the payload's
+    # mass and inertia merge into the tip's value and slope functions (no states): +1
+    "eb_arm_payload": 1,
 }
 
 

@@ -124,6 +124,82 @@ def test_ports_physical_signs():
             assert abs(row @ P.B[:, j] - w) < tol, name
 
 
+# A body beside force or torque ports (a payload at the tip of an arm driven at its hub)
+# is merged into the end's C1 functions (hermite.merged_bodies): no state of its own.
+# References: the displacement-form frequency equations with the body's inertia terms.
+TIP_BODY = {"mass": 0.05, "inertia": 2.0e-6}
+MERGED = [
+    ({"left": ["force", "torque"], "right": {"condition": "free", "body": TIP_BODY}},
+     "free", TIP_BODY),
+    ({"left": {"condition": "pinned", "ports": ["torque"]},
+      "right": {"condition": "free", "body": TIP_BODY}}, "pinned", TIP_BODY),
+    # a point mass at the tip (no rotary inertia) beside a torque at the same tip
+    ({"left": "clamped", "right": {"ports": ["force", "torque"], "body": {"mass": 0.3}}},
+     "clamped", {"mass": 0.3}),
+    ({"left": {"condition": "free", "body": {"mass": 0.05}}, "right": ["force", "torque"]},
+     {"mass": 0.05}, "free"),
+    ({"left": {"condition": "pinned", "body": {"inertia": 2.0e-4}}, "right": ["force"]},
+     {"inertia": 2.0e-4, "w": 0}, "free"),
+]
+
+
+@pytest.mark.parametrize("bnd, rl, rr", MERGED, ids=["root-driven", "hub-torque-arm",
+                                                     "tip-mass-torque", "load-left",
+                                                     "hub-inertia"])
+def test_bodies_beside_force_or_torque_ports_are_merged(bnd, rl, rr):
+    """Spectral: the frequencies with the bodies' inertia to round-off and the rigid
+    modes, with no body states; fem of degree 2: order 4 (2p)."""
+    P = _plant(80, boundary=bnd)
+    w, zeros = _freqs(P)
+    exact = ref.timoshenko_frequencies(rl, rr, 6, T=np.inf, rho=RHO, EI=EI, I_rho=0.0, L=L)
+    np.testing.assert_allclose(w, exact, rtol=1e-10)
+    assert zeros == ref.rigid_modes(rl, rr)
+    assert P.basis.scheme == "A" and P.body_states.stop == P.body_states.start
+    assert len(P.basis.merged_bodies) == sum(
+        len(e["body"]) for e in bnd.values() if isinstance(e, dict) and "body" in e)
+    errs = [np.abs(_freqs(_plant(n, {"method": "fem", "degree": 2}, bnd))[0] / exact
+                   - 1).max() for n in (40, 80)]
+    assert 3.4 < np.log2(errs[0] / errs[1]) < 4.6, errs
+
+
+@pytest.mark.parametrize("disc", ["spectral", {"method": "fem", "degree": 2}])
+def test_a_merged_tip_bodys_momenta_and_energy(disc):
+    """Free-free, driven at a, a body (m, J) at b: the linear momentum int z1 + m w_t(b)
+    and the angular momentum about b, int (z - b) z1 + J w_zt(b), rise at the rates of
+    test_ports_physical_signs and are conserved without input; a rigid translation and
+    a rigid rotation about a hold the body's m v^2 / 2 and (m L^2 + J) W^2 / 2, and the
+    outputs are the root's velocities."""
+    m, J = TIP_BODY["mass"], TIP_BODY["inertia"]
+    P = _plant(40, disc, MERGED[0][0])
+    bL = np.array([L])
+    v_b = np.zeros(P.n)
+    w_b = np.zeros(P.n)
+    v_b[P.block(0)] = P.basis.end_value(0, "right", derivative=0, L=1.0 / RHO)
+    w_b[P.block(0)] = P.basis.end_value(0, "right", derivative=1, L=1.0 / RHO)
+    mom, ang = np.zeros(P.n), np.zeros(P.n)
+    mom[P.block(0)] = P.basis.integral(0, bL)[0]
+    ang[P.block(0)] = -P.basis.integral(0, bL, order=2)[0]
+    mom, ang = mom + m * v_b, ang + J * w_b
+    want = {"force": (1.0, -L), "torque": (0.0, 1.0)}
+    for j, name in enumerate(P.input_names):
+        for row, w in zip((mom, ang), want[name], strict=True):
+            assert abs(row @ P.B[:, j] - w) < 1e-10 * (abs(w) + np.abs(row).max()
+                                                        * np.abs(P.B[:, j]).max()), name
+    scale = np.abs(P.A).max()
+    assert np.abs(mom @ P.A).max() < 1e-10 * scale * np.abs(mom).max()
+    assert np.abs(ang @ P.A).max() < 1e-10 * scale * np.abs(ang).max()
+    # rigid motions: the velocity field e1 = v + W z (linear: in the C1 space), z2 = 0
+    z = np.linspace(0.0, L, 200)
+    rows = P.basis.values(0, z) / RHO      # co-energy e1 = z1 / rho at z
+    for v, W, H in [(1.3, 0.0, 0.5 * (RHO * L + m) * 1.3**2),
+                    (0.0, 2.0, 0.5 * (RHO * L**3 / 3 + m * L**2 + J) * 2.0**2)]:
+        x = np.zeros(P.n)
+        x[P.block(0)] = np.linalg.lstsq(rows, v + W * z, rcond=None)[0]
+        np.testing.assert_allclose(rows @ x[P.block(0)], v + W * z, rtol=0, atol=1e-11)
+        assert P.energy(x) == pytest.approx(H, rel=1e-11)
+        np.testing.assert_allclose(P.C @ x, [v, W], rtol=0, atol=1e-11)
+
+
 def test_staggered_grid_does_not_apply():
     with pytest.raises(ConfigError) as exc:
         config_mod.resolve({"plant": {"model": "euler_bernoulli",
@@ -138,11 +214,12 @@ def test_no_lumped_mass():
 
 
 @pytest.mark.parametrize("boundary, named", [
-    ({"left": {"condition": "clamped", "body": {"mass": 0.3}}, "right": ["force"]},
-     ("a force port at the right end", "a body's mass at the left end")),
-    # a tip mass without rotary inertia: its torque port is an effort port
-    ({"left": "clamped", "right": {"ports": ["force", "torque"], "body": {"mass": 0.3}}},
-     ("a torque port at the right end", "a body's mass at the right end")),
+    ({"left": ["velocity"], "right": ["force"]},
+     ("a force port at the right end", "a velocity port at the left end")),
+    # a body beside both kinds: still refused, named by its ports
+    ({"left": {"condition": "clamped", "body": {"mass": 0.3}},
+      "right": ["force", "angular_velocity"]},
+     ("a force port at the right end", "an angular_velocity port at the right end")),
 ])
 def test_mixed_causality_names_what_it_found(boundary, named):
     with pytest.raises(ConfigError) as exc:

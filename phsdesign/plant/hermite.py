@@ -20,6 +20,14 @@ C1 (H2): value and slope continuous.
   C1 (mass int phi EI^-1 phi), the momentum discontinuous. Velocities enter naturally
   (phi(b) w_zt - phi'(b) w_t); a free end (M = 0, M' = 0) drops the value or slope
   function.
+- Rigid bodies with force or torque ports (a payload at the tip of an arm driven by a
+  torque at its hub): ``A``, each body merged into the end's C1 functions as a tip mass
+  joins a finite element model. Rigidly attached, the body moves with the end (its
+  velocity w_t(end), its angular velocity w_zt(end)), so its m w_t(end)^2 / 2 (or
+  J w_zt(end)^2 / 2) joins the co-energy mass at the end's value (slope) function, and
+  it has no state of its own; a port on it is the end's force (torque) port
+  (:func:`merged_bodies`). Velocity ports and force or torque ports on one beam are
+  not built (they need a domain split).
 
 The C1 space of degree q = p + 1 on each element: the four Hermite cubics (value and
 slope at both ends) and the bubbles int int P_k (k = 2 .. q - 2: value and slope 0 at
@@ -94,6 +102,9 @@ class EBBasis(ElementBasis):
     dofs: tuple          # per variable (E, nloc) global index, -1 where dropped
     sizes: tuple
     inverse_L: tuple     # per variable None or 1/L (co-energy variable)
+    #: (end, component) of the rigid bodies merged into the end's C1 functions
+    #: (:func:`merged_bodies`): no states of their own.
+    merged_bodies: tuple = ()
 
     def c1(self, i) -> bool:
         """Variable i lies in the C1 space."""
@@ -231,24 +242,33 @@ def _c1_dofs(E: int, q: int, drop: dict) -> tuple[np.ndarray, int]:
 
 
 def scheme(pde: PortHamiltonianPDE) -> str:
-    """``A`` (force and torque ports) or ``B`` (velocity ports, bodies); ConfigError for
-    both on one beam."""
+    """``A`` (force and torque ports, with any bodies merged into the end functions) or
+    ``B`` (velocity ports, or bodies without force or torque ports); ConfigError for
+    velocity ports beside force or torque ports."""
     comps = COMPONENTS["euler_bernoulli"]  # (effort, flow, body key) per pair
-    kind_a, kind_b = [], []
+    kind_a, kind_b, bodies = [], [], []
     for end in ("left", "right"):
         for t, (effort, flow, body) in zip(pde.terminations[end], comps, strict=True):
             if t.given == "effort" and t.port is not None:
                 kind_a.append(f"a {effort} port at the {end} end")
             elif t.given == "flow" and t.body is not None:
-                kind_b.append(f"a body's {body} at the {end} end")
+                bodies.append(f"a body's {body} at the {end} end")
             elif t.given == "flow" and t.port is not None:
-                kind_b.append(f"a {flow} port at the {end} end")
+                kind_b.append(f"{'an' if flow[0] in 'aeiou' else 'a'} {flow} port at the "
+                              f"{end} end")
     if kind_a and kind_b:
         raise ConfigError("plant.boundary", "ports of one causality on the Euler-Bernoulli "
-                          "beam (force/torque ports, or velocity ports and bodies; a body "
-                          "with both mass and inertia takes both of its ports)",
-                          f"{kind_a[0]} and {kind_b[0]}")
-    return "B" if kind_b else "A"
+                          "beam (force and torque ports, with or without bodies; or "
+                          "velocity ports)", f"{kind_a[0]} and {kind_b[0]}")
+    return "A" if kind_a else ("B" if kind_b or bodies else "A")
+
+
+def merged_bodies(pde: PortHamiltonianPDE, sch: str | None = None) -> tuple:
+    """(end, component) of the rigid bodies of a beam integrated by scheme ``A`` (force
+    or torque ports): merged into the end's value (mass) or slope (inertia) function,
+    no states (module docstring). Under ``B`` the bodies are states."""
+    sch = scheme(pde) if sch is None else sch
+    return tuple((end, k) for end, k, _, _ in pde.bodies) if sch == "A" else ()
 
 
 def discretize(pde: PortHamiltonianPDE, N: int, method: str = "fem", degree: int | None = 2,
@@ -291,10 +311,10 @@ def discretize(pde: PortHamiltonianPDE, N: int, method: str = "fem", degree: int
     drop = set()
     for end in ("left", "right"):
         tr, rot = pde.terminations[end]
-        if sch == "A":
-            if tr.given == "flow" and tr.port is None:
+        if sch == "A":  # a merged body's end moves
+            if tr.given == "flow" and tr.port is None and tr.body is None:
                 drop.add((end, "value"))
-            if rot.given == "flow" and rot.port is None:
+            if rot.given == "flow" and rot.port is None and rot.body is None:
                 drop.add((end, "slope"))
         else:
             if tr.given == "effort" and tr.port is None:
@@ -338,10 +358,15 @@ def discretize(pde: PortHamiltonianPDE, N: int, method: str = "fem", degree: int
 
     inv_L = [None, None]
     inv_L[c1v] = (lambda z, f=pde.L_diag[c1v]: 1.0 / np.asarray(f(z), float))
+    merged = merged_bodies(pde, sch)
     Ys, Ts = [None, None], [None, None]
     for v in (0, 1):
         if v == c1v:
             Mc = form(v, v, inv_L[v])
+            for end, k in merged:  # the body's m w_t(end)^2 (J w_zt(end)^2) / 2
+                e_loc = (0 if k == 0 else 1) if end == "left" else (2 if k == 0 else 3)
+                g = c1dofs[0 if end == "left" else E - 1, e_loc]
+                Mc[g, g] += float(pde.terminations[end][k].body)
             Cl = np.linalg.cholesky(0.5 * (Mc + Mc.T))
             Ti = sla.solve_triangular(Cl, np.eye(sizes[v]), lower=True).T
             Ys[v] = Ts[v] = Ti
@@ -398,13 +423,14 @@ def discretize(pde: PortHamiltonianPDE, N: int, method: str = "fem", degree: int
         full[off[c1v]:off[c1v + 1]] = Ys[c1v].T @ col
         return full
 
-    plist, bodies = pde.port_list, pde.bodies
+    plist = pde.port_list
+    bodies = [bd for bd in pde.bodies if (bd[0], bd[1]) not in merged]
     nb = len(bodies)
     n = nf + nb
     B = np.zeros((n, len(plist)))
     for j, port in enumerate(plist):
-        if port.given != "body":
-            B[:nf, j] = end_column(port.pair, port.end)
+        if port.given != "body" or (port.end, port.pair) in merged:
+            B[:nf, j] = end_column(port.pair, port.end)  # a merged body's: the end's
     if nb:
         Cb = np.zeros((nf, nb))
         for j, (end, k, m_, pidx) in enumerate(bodies):
@@ -426,7 +452,7 @@ def discretize(pde: PortHamiltonianPDE, N: int, method: str = "fem", degree: int
     else:
         Q = np.eye(n)
     basis = EBBasis(method, edges, p, "consistent", tuple(pde.kinds), tuple(Ts), sch,
-                    tuple(dofs), tuple(sizes), tuple(inv_L))
+                    tuple(dofs), tuple(sizes), tuple(inv_L), merged)
     grid = {name: basis.node_positions(i) for i, name in enumerate(pde.variables)}
     h = float((b - a) / (N if method == "spectral" else E))
     return PHSystem(J=J, R=R, Q=Q, B=B, grid=grid, h=h, N=N, pde=pde,
