@@ -48,11 +48,14 @@ def left_held(P) -> bool:
 def nodes(P: PHSystem) -> np.ndarray:
     """Nodes where displacement and rotation are reconstructed: a, a + j h (j = 1..N), b
     on the staggered grid; a, the nodes of the (transverse) momentum and b (the last)
-    of a Galerkin model."""
+    of a Galerkin model; for the Euler-Bernoulli beam the element boundaries and 3
+    points inside each element, or more on fewer than 12 elements (48 intervals on the
+    one element of ``spectral``)."""
     a, b = P.pde.domain
-    if P.pde.name == "euler_bernoulli":  # element boundaries and 3 points inside each
-        e = P.basis.edges
-        inner = e[:-1, None] + np.diff(e)[:, None] * np.array([0.25, 0.5, 0.75])[None, :]
+    if P.pde.name == "euler_bernoulli":  # element boundaries and points inside each:
+        e = P.basis.edges                # 3, or enough for 48 intervals on few elements
+        k = max(4, -(-48 // (len(e) - 1)))
+        inner = e[:-1, None] + np.diff(e)[:, None] * (np.arange(1, k) / k)[None, :]
         return np.unique(np.r_[e, inner.ravel()])
     if P.basis is not None:
         z = np.sort(np.asarray(P.grid[P.pde.variables[P.pde.pairs[0][1]]], float))
