@@ -186,6 +186,26 @@ def test_timoshenko_eigenfrequencies_match_the_frequency_equation():
 def test_discretized_eigenfrequencies_converge_at_order_two(beam_result):
     conv = beam_result.convergence
     np.testing.assert_allclose(np.array(conv["order"]), 2.0, atol=0.1)
+    assert not conv["at_roundoff"]
+
+
+def test_a_spectral_model_at_round_off_shows_no_order():
+    """The spectral cantilever's lowest modes are exact to round-off from n_c = 40 (its
+    errors then grow with n, like eps ||A||): no order is observed, and the table says
+    why. Its round-off level is eps rho(A) / |lambda| with rho(A) = ||A||_2 (A = J is
+    normal), computed here from the matrix itself."""
+    from phsdesign.analysis.exact import convergence_table
+
+    cfg = C.load_config(ROOT / "configs" / "euler_bernoulli.yaml")
+    exact = 1j * PS.plant_spectrum(exact_plant(cfg), 2e4).roots.imag
+    conv = convergence_table(cfg, exact, (40, 80, 160), modes=2)
+    assert conv["at_roundoff"]
+    assert np.isnan(conv["observed_order"]) and np.isnan(np.array(conv["order"])).all()
+    for r in conv["rows"]:
+        A = C.build_plant(cfg, r["n_c"]).A
+        level = 100 * np.finfo(float).eps * np.linalg.norm(A, 2) / np.abs(exact[exact != 0][:2])
+        np.testing.assert_allclose(r["noise_floor"], level, rtol=1e-8)
+        assert np.all(np.array(r["relative_error"]) <= level)
 
 
 def test_no_roots_go_missing_at_high_frequency():

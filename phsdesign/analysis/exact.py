@@ -46,7 +46,7 @@ import numpy as np
 
 from ..controller import Controller
 from ..errors import ConfigError
-from ..numerics import FrequencyResponse
+from ..numerics import EPS, NOISE_FACTOR, FrequencyResponse
 from ..plant.exact import ExactPlant
 from ..threads import blas_threads
 from .pde_spectrum import (
@@ -181,7 +181,13 @@ def convergence_table(cfg: dict, exact: np.ndarray, sizes, modes: int = 5,
     """The discretized plant's lowest eigenvalues at ``sizes`` against the exact ones:
     relative errors and the observed order log(e_i / e_i+1) / log(h_i / h_i+1). The
     eigenvalues at s = 0 (rigid-body modes, static strains) have no relative error:
-    the table compares the lowest nonzero ones."""
+    the table compares the lowest nonzero ones.
+
+    Each row has the eigenvalues' round-off level, ``noise_floor`` = NOISE_FACTOR eps
+    rho(A) / |lambda| per mode (rho(A) = ||A||_2 for the lossless A = J, a normal
+    matrix): an order is observed only between two errors above their floors (a
+    spectral model is at round-off from its smallest size, and its errors then grow
+    with n like the floor). ``at_roundoff``: every error is within its floor."""
     from ..spec import config as config_mod
 
     exact = np.asarray(exact)
@@ -190,6 +196,7 @@ def convergence_table(cfg: dict, exact: np.ndarray, sizes, modes: int = 5,
     for n in sizes:
         Ph = config_mod.build_plant(cfg, n)
         ev = np.linalg.eigvals(Ph.A)
+        floor = NOISE_FACTOR * EPS * float(np.abs(ev).max(initial=0.0)) / np.abs(ref)
         ev = ev[ev.imag >= 0]  # with the real ones (a damped rigid mode, s = -c/rho)
         got = match(ref, ev)
         err = np.abs(got - ref) / np.abs(ref)
@@ -197,16 +204,22 @@ def convergence_table(cfg: dict, exact: np.ndarray, sizes, modes: int = 5,
         rows.append({"n_c": int(n), "h": Ph.h,
                      "eigenfrequencies" if lossless else "eigenvalues":
                      got.imag.tolist() if lossless else [[z.real, z.imag] for z in got],
-                     "relative_error": err.tolist()})
+                     "relative_error": err.tolist(), "noise_floor": floor.tolist()})
     orders = []
     for a, b, ha, hb in zip(rows[:-1], rows[1:], hs[:-1], hs[1:], strict=False):
         ea, eb = np.array(a["relative_error"]), np.array(b["relative_error"])
         with np.errstate(all="ignore"):
-            orders.append((np.log(ea / eb) / np.log(ha / hb)).tolist())
+            o = np.log(ea / eb) / np.log(ha / hb)
+        o[(ea <= np.array(a["noise_floor"])) | (eb <= np.array(b["noise_floor"]))] = np.nan
+        orders.append(o.tolist())
+    finite = np.isfinite(np.array(orders, float)) if orders else np.zeros(0, bool)
+    at_roundoff = bool(ref.size) and all(
+        np.all(np.array(r["relative_error"]) <= np.array(r["noise_floor"])) for r in rows)
     return {"modes": int(ref.size), "exact": ref.imag.tolist() if lossless else
             [[z.real, z.imag] for z in ref], "rows": rows, "order": orders,
-            "observed_order": float(np.nanmedian(np.array(orders)))
-            if orders and ref.size else None}
+            "observed_order": (float(np.nanmedian(np.array(orders, float)))
+                               if finite.any() else float("nan"))
+            if orders and ref.size else None, "at_roundoff": at_roundoff}
 
 
 def validity_range(omega, err, tol: float) -> list | None:

@@ -86,7 +86,8 @@ def exact_cmd(
         order = c["observed_order"]
         say(f"  discretization: lowest mode error {e[0]:.2e} at n_c = "
             f"{c['rows'][0]['n_c']} .. {e[-1]:.2e} at n_c = {c['rows'][-1]['n_c']}, "
-            + ("at round-off (no order to observe)" if max(e) <= 1e-12 else
+            + ("at round-off (no order to observe)" if c.get("at_roundoff")
+               or max(e) <= 1e-12 else
                f"observed order {order:.3f}" if np.isfinite(order) else
                "observed order undefined"))
     v = res.validity

@@ -75,14 +75,22 @@ def spectrum_convergence(res) -> Figure:
         v = ex[i] if res.lossless else complex(*ex[i])
         lab = f"{abs(v):.6g} rad/s" if res.lossless else f"{v.real:.3g}{v.imag:+.6g}j"
         ax.loglog(h, np.maximum(E[:, i], 1e-17), "o-", ms=4, lw=1, label=f"mode {i + 1}: {lab}")
-    ref = E[0, 0] * (h / h[0]) ** 2
-    ax.loglog(h, ref, "k:", lw=1, label="slope 2")
+    floor = np.array([r.get("noise_floor", [np.nan])[0] for r in conv["rows"]], float)
+    if np.isfinite(floor).all():
+        ax.loglog(h, floor, color="0.5", ls="--", lw=1,
+                  label="round-off level of mode 1 (100 eps ||A|| / |lambda|)")
+    roundoff = bool(conv.get("at_roundoff"))
+    if not roundoff:
+        ref = E[0, 0] * (h / h[0]) ** 2
+        ax.loglog(h, ref, "k:", lw=1, label="slope 2")
     n = [r["n_c"] for r in conv["rows"]]
     ax.set_xlabel("grid step h [m]  (n_c = " + ", ".join(map(str, n)) + ")")
     ax.set_ylabel("relative error of the eigenvalue")
     order = conv.get("observed_order")
     ax.set_title(f"{res.name}: discretized vs exact open-loop spectrum"
-                 + (f", observed order {order:.2f}" if order is not None else ""), fontsize=10)
+                 + (", at round-off (no order to observe)" if roundoff else
+                    f", observed order {order:.2f}" if order is not None
+                    and np.isfinite(order) else ""), fontsize=10)
     ax.grid(True, which="both", alpha=0.3)
     ax.legend(fontsize=8)
     log_labels(ax.xaxis, ax.yaxis)
