@@ -192,7 +192,7 @@ def test_discretized_eigenfrequencies_converge_at_order_two(beam_result):
 def test_a_spectral_model_at_round_off_shows_no_order():
     """The spectral cantilever's lowest modes are exact to round-off from n_c = 40 (its
     errors then grow with n, like eps ||A||): no order is observed, and the table says
-    why. Its round-off level is eps rho(A) / |lambda| with rho(A) = ||A||_2 (A = J is
+    why. Its round-off bound is eps rho(A) / |lambda| with rho(A) = ||A||_2 (A = J is
     normal), computed here from the matrix itself."""
     from phsdesign.analysis.exact import convergence_table
 
@@ -203,9 +203,35 @@ def test_a_spectral_model_at_round_off_shows_no_order():
     assert np.isnan(conv["observed_order"]) and np.isnan(np.array(conv["order"])).all()
     for r in conv["rows"]:
         A = C.build_plant(cfg, r["n_c"]).A
-        level = 100 * np.finfo(float).eps * np.linalg.norm(A, 2) / np.abs(exact[exact != 0][:2])
+        level = np.finfo(float).eps * np.linalg.norm(A, 2) / np.abs(exact[exact != 0][:2])
         np.testing.assert_allclose(r["noise_floor"], level, rtol=1e-8)
         assert np.all(np.array(r["relative_error"]) <= level)
+
+
+def test_a_damped_fem_model_still_shows_its_order():
+    """Kelvin-Voigt damping adds an overdamped real branch that sets rho(A) (it grows
+    like n^4): the bound must not hide a real convergence. fem of degree 2 converges at
+    order 2p = 4 (README, measured on the lossless cantilever): the orders that are
+    observed, between errors above their bounds, are 4."""
+    from phsdesign.analysis.exact import convergence_table
+
+    cfg = C.load_config(ROOT / "configs" / "euler_bernoulli.yaml",
+                        ["plant.n_c=160", "plant.discretization={method: fem, degree: 2}",
+                         "plant.damping.kelvin_voigt.bending=1e-5"])
+    E = exact_plant(cfg)
+    assert not E.lossless
+    conv = convergence_table(cfg, PS.plant_spectrum(E, 2e4).roots, (160, 320),
+                             lossless=False)
+    assert not conv["at_roundoff"]
+    orders = np.array(conv["order"][0], float)
+    assert np.isfinite(orders).sum() >= 2
+    assert np.all((orders[np.isfinite(orders)] > 3.7) & (orders[np.isfinite(orders)] < 4.3))
+    assert 3.7 < conv["observed_order"] < 4.3
+    lo, hi = conv["rows"]
+    for k, o in enumerate(orders):  # an order exactly where both errors pass the bound
+        above = (lo["relative_error"][k] > lo["noise_floor"][k]
+                 and hi["relative_error"][k] > hi["noise_floor"][k])
+        assert np.isfinite(o) == above
 
 
 def test_no_roots_go_missing_at_high_frequency():

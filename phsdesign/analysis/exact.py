@@ -46,7 +46,7 @@ import numpy as np
 
 from ..controller import Controller
 from ..errors import ConfigError
-from ..numerics import EPS, NOISE_FACTOR, FrequencyResponse
+from ..numerics import EPS, FrequencyResponse
 from ..plant.exact import ExactPlant
 from ..threads import blas_threads
 from .pde_spectrum import (
@@ -183,11 +183,14 @@ def convergence_table(cfg: dict, exact: np.ndarray, sizes, modes: int = 5,
     eigenvalues at s = 0 (rigid-body modes, static strains) have no relative error:
     the table compares the lowest nonzero ones.
 
-    Each row has the eigenvalues' round-off level, ``noise_floor`` = NOISE_FACTOR eps
-    rho(A) / |lambda| per mode (rho(A) = ||A||_2 for the lossless A = J, a normal
-    matrix): an order is observed only between two errors above their floors (a
-    spectral model is at round-off from its smallest size, and its errors then grow
-    with n like the floor). ``at_roundoff``: every error is within its floor."""
+    Each row has the first-order round-off bound of each mode, ``noise_floor`` =
+    eps rho(A) / |lambda| (rho(A) = ||A||_2 for a normal A: the lossless Galerkin
+    models, A = J, and the Kelvin-Voigt ones nearly): an error below it cannot be told
+    from round-off, so an order is observed only between two errors above their
+    bounds. A spectral model is at round-off from its smallest size, and its errors
+    then grow with n like the bound; with Kelvin-Voigt damping the overdamped real
+    branch (growing like n^4) sets rho(A), and the finest sizes' errors are at
+    round-off. ``at_roundoff``: every error is within its bound."""
     from ..spec import config as config_mod
 
     exact = np.asarray(exact)
@@ -196,7 +199,7 @@ def convergence_table(cfg: dict, exact: np.ndarray, sizes, modes: int = 5,
     for n in sizes:
         Ph = config_mod.build_plant(cfg, n)
         ev = np.linalg.eigvals(Ph.A)
-        floor = NOISE_FACTOR * EPS * float(np.abs(ev).max(initial=0.0)) / np.abs(ref)
+        floor = EPS * float(np.abs(ev).max(initial=0.0)) / np.abs(ref)
         ev = ev[ev.imag >= 0]  # with the real ones (a damped rigid mode, s = -c/rho)
         got = match(ref, ev)
         err = np.abs(got - ref) / np.abs(ref)

@@ -78,7 +78,7 @@ def spectrum_convergence(res) -> Figure:
     floor = np.array([r.get("noise_floor", [np.nan])[0] for r in conv["rows"]], float)
     if np.isfinite(floor).all():
         ax.loglog(h, floor, color="0.5", ls="--", lw=1,
-                  label="round-off level of mode 1 (100 eps ||A|| / |lambda|)")
+                  label="round-off bound of mode 1 (eps rho(A) / |lambda|)")
     roundoff = bool(conv.get("at_roundoff"))
     if not roundoff:
         ref = E[0, 0] * (h / h[0]) ** 2
