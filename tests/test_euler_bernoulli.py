@@ -200,6 +200,27 @@ def test_a_merged_tip_bodys_momenta_and_energy(disc):
         np.testing.assert_allclose(P.C @ x, [v, W], rtol=0, atol=1e-11)
 
 
+@pytest.mark.parametrize("left", [{"condition": "free", "body": {"mass": 0.05}},
+                                  {"condition": "free", "ports": ["force"],
+                                   "body": {"mass": 0.05}}], ids=["load", "load-port"])
+def test_a_merged_left_body_moves_with_the_beam(left):
+    """simulate's left-end motion (reconstruct.left_motion) of a merged body at a: in a
+    rigid translation at v and rotation at W about a the end moves at v, turns at W,
+    and no input enters its rate (a port on the body is a force, not a velocity)."""
+    P = _plant(40, "spectral", {"left": left, "right": ["force", "torque"]})
+    assert P.basis.merged_bodies == (("left", 0),)
+    z = np.linspace(0.0, L, 200)
+    rows = P.basis.values(0, z) / RHO
+    motion = {mo["name"]: mo for mo in rc.left_motion(P)}   # a is free: w and phi move
+    assert sorted(motion) == ["phi", "w"]
+    for v, W in [(1.3, 0.0), (0.0, 2.0)]:
+        x = np.zeros(P.n)
+        x[P.block(0)] = np.linalg.lstsq(rows, v + W * z, rcond=None)[0]
+        for name, rate in (("w", v), ("phi", W)):
+            assert motion[name]["x"] @ x == pytest.approx(rate, abs=1e-10)
+            assert not motion[name]["u"].any()
+
+
 def test_staggered_grid_does_not_apply():
     with pytest.raises(ConfigError) as exc:
         config_mod.resolve({"plant": {"model": "euler_bernoulli",
