@@ -154,6 +154,26 @@ def test_unstable_mode_is_named_above_nyquist(beam1):
     assert res.lossless and res.message() and "plant.damping" in res.message()
 
 
+@pytest.mark.parametrize("config", ["beam.yaml", "euler_bernoulli.yaml", "wave.yaml",
+                                    "general_string.yaml"])
+def test_the_lossless_hint_suggests_damping_its_model_takes(config):
+    """The hint's example, applied to a lossless plant of its model, is accepted and
+    makes the plant damped (R != 0); the Euler-Bernoulli beam has no shear to damp."""
+    import shlex
+
+    cfg = phsdesign.load_config(CONFIGS / config)
+    model = cfg["plant"]["model"]
+    hint = D.lossless_hint(model)
+    if model == "general":  # no --set: the general class's damping is its G0
+        assert "G0" in hint
+        return
+    (arg,) = [a for a in shlex.split(hint.split("e.g. ")[1]) if a.startswith("plant.")]
+    base = phsdesign.load_config(CONFIGS / config, ["plant.damping={}"])
+    assert not phsdesign.build_plant(base, 40).R.any()
+    damped = phsdesign.build_plant(phsdesign.load_config(CONFIGS / config, [arg]), 40)
+    assert np.abs(damped.R).max() > 0
+
+
 def test_sweep_and_bisection(beam1):
     cfg = phsdesign.load_config(CONFIGS / "beam.yaml", [KV])
     P = phsdesign.build_plant(cfg, 80)

@@ -36,9 +36,21 @@ from .verify import VERDICT_EIG_ONLY, LoopResult, decide, verify_pair
 BISECT_RTOL = 0.01
 LOSSLESS_HINT = ("the plant is lossless (R = 0): sampling turns the vanishing damping of "
                  "its modes above the Nyquist frequency into growth, so no sample time is "
-                 "stable; add structural damping, e.g. --set 'plant.damping={kelvin_voigt: "
-                 "{shear: 1e-7, bending: 1e-7}}' for the beam or {kelvin_voigt: {strain: "
-                 "...}} for the string")
+                 "stable; add structural damping, e.g. {example}")
+#: The hint's example of structural damping, per plant model.
+DAMPING_EXAMPLE = {
+    "timoshenko": "--set 'plant.damping={kelvin_voigt: {shear: 1e-7, bending: 1e-7}}'",
+    "euler_bernoulli": "--set 'plant.damping={kelvin_voigt: {bending: 1e-7}}'",
+    "wave": "--set 'plant.damping={kelvin_voigt: {strain: 1e-4}}'",
+    "general": "a G0 > 0 (plant.G0, the general class's dissipation)",
+}
+
+
+def lossless_hint(model: str) -> str:
+    """Why no sample time works for a lossless plant, with an example of damping for
+    ``model`` (plant.model)."""
+    return LOSSLESS_HINT.format(example=DAMPING_EXAMPLE.get(
+        model, "plant.damping (README, config reference)"))
 
 
 @dataclass(frozen=True)
@@ -149,7 +161,7 @@ class DigitalResult:
     def message(self) -> str | None:
         """Why no dt works, for a lossless plant that is unstable sampled."""
         if self.lossless and not self.stable:
-            return LOSSLESS_HINT
+            return lossless_hint(self.config["plant"]["model"])
         return None
 
     def summary(self) -> dict:
