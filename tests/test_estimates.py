@@ -123,6 +123,33 @@ def test_response_steps_are_the_steps_done():
         assert work.steps() == pytest.approx(P.work[0] - w0)
 
 
+@pytest.mark.parametrize("path, w_max", [(ROOT / "configs" / "euler_bernoulli.yaml", 1e7),
+                                         (STRING, 400.0)], ids=["constant", "magnus"])
+def test_work_is_counted_while_a_call_runs(path, w_max, monkeypatch):
+    """The progress lines read ExactPlant.work from their own thread: one long call
+    (exact's sign-change scan is one call on every point) must count its segment steps
+    as it makes them, not all at its start (the lines then stood at one percentage for
+    minutes), and in all as many as before."""
+    P = _plant(path)
+    seen = []
+    real = type(P)._qr_step   # a staticmethod: the function itself
+
+    def spy(Y, logdet):
+        seen.append(P.work[0])
+        return real(Y, logdet)
+
+    monkeypatch.setattr(P, "_qr_step", spy)
+    s = 1j * np.linspace(1.0, w_max, 3000)
+    w0 = P.work[0]
+    P.char_normalized(s)
+    steps = np.diff(np.array([w0] + seen))
+    assert len(seen) > 3 and np.all(steps >= 0)
+    assert seen[1] - w0 < 0.5 * (P.work[0] - w0)   # not all counted up front
+    if P.constant:  # constant coefficients: one step per growth segment of each point
+        Ms = P.M(s, [0.5 * sum(P.pde.domain)])[:, 0]
+        assert P.work[0] - w0 == int((P._segment_count(Ms) * P.split).sum())
+
+
 def test_estimated_magnus_steps_match_the_steps_done():
     """Varying coefficients (the general string, a low band): ``exact``'s estimate
     block, the Magnus steps predicted against those done."""

@@ -437,13 +437,15 @@ class ExactPlant:
         length = pb - pa
         Ms = self.M(s, [0.5 * (pa + pb)])[:, 0]
         K = self._segment_count(Ms, length) * self.split
-        self.work[0] += int(K.sum())
         Phi = expm(Ms * bal * (length / K)[:, None, None])
         for j in range(int(K.max())):
             act = j < K
             Y = self._advance(Phi[act], X[act]) if not act.all() else \
                 self._advance(Phi, X)
             X[act], logdet[act] = self._qr_step(Y, logdet[act])
+            # counted as the steps are made (sum = K.sum()): a long call's progress
+            # lines move while it runs
+            self.work[0] += int(act.sum())
         return X, logdet
 
     def _propagate_magnus(self, s, X, logdet, bal, pa, pb, K0):
@@ -453,7 +455,6 @@ class ExactPlant:
         exponentials in blocks of segments, one batched expm per block: vectorized
         over frequencies and segments."""
         k = s.size
-        self.work[0] += k * K0
         h = (pb - pa) / K0
         W = self._step_polynomial(pa, pb, K0, bal)
         if W is None:
@@ -461,6 +462,7 @@ class ExactPlant:
         block = max(1, int(MAGNUS_BLOCK_ENTRIES // max(k * self.n * self.n, 1)))
         for j0 in range(0, K0, block):
             j1 = min(K0, j0 + block)
+            self.work[0] += k * (j1 - j0)  # as the blocks are made (sum = k K0)
             if W is not None:
                 Om = M4.exponents(s, W, j0, j1)
             else:
