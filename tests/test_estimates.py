@@ -142,7 +142,7 @@ def test_work_is_counted_while_a_call_runs(path, w_max, monkeypatch):
     s = 1j * np.linspace(1.0, w_max, 3000)
     w0 = P.work[0]
     P.char_normalized(s)
-    steps = np.diff(np.array([w0] + seen))
+    steps = np.diff(np.array([w0, *seen]))
     assert len(seen) > 3 and np.all(steps >= 0)
     assert seen[1] - w0 < 0.5 * (P.work[0] - w0)   # not all counted up front
     if P.constant:  # constant coefficients: one step per growth segment of each point
