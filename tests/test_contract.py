@@ -262,6 +262,23 @@ def test_passivity_margin_closed_form():
     assert r.margin == pytest.approx(0.5, rel=1e-9) and np.isinf(r.worst_frequency)
 
 
+def test_passivity_margin_of_a_sharp_resonance():
+    """G = d + s / (s^2 + 2 zeta s + 1) + 1 / (s + 3): 2 Re G(jw) = 2 d + 4 zeta w^2 /
+    ((1 - w^2)^2 + (2 zeta w)^2) + 6 / (9 + w^2) falls to 2 d at infinity and peaks at
+    2 d + 1 / zeta + 0.6 at w = 1, a peak 2e-4 wide that the log grid steps over. The
+    relative margin is 2 d over that peak; the grid's largest value alone made it
+    hundreds of times too large."""
+    d, zeta = 0.1, 1e-4
+    res = np.array([1.0, 2 * zeta, 1.0])
+    den = np.polymul(res, [1.0, 3.0])
+    num = np.polyadd(np.polyadd(d * den, np.polymul([1.0, 0.0], [1.0, 3.0])), res)
+    r = passivity(siso(num, den))
+    assert r.positive_real and r.strictly_positive_real, r.reasons
+    assert r.margin_absolute == pytest.approx(2 * d, rel=1e-9)
+    assert np.isinf(r.worst_frequency)
+    assert r.margin == pytest.approx(2 * d / (2 * d + 1 / zeta + 0.6), rel=1e-6)
+
+
 def test_passivity_mimo_not_pr_though_each_entry_is_spr():
     """G = [[1, 2], [0, 1]] / (s + 1): G + G^H has eigenvalues 2 (Re g -+ |g|), one
     negative for every w != 0."""

@@ -52,9 +52,11 @@ grid works with the weighted (1 + (w / w_ref)^2) Phi(jw), w_ref = sqrt(||M_2|| /
 when G_c is SPR.
 
 The reported ``margin`` is the grid minimum (with its limit at infinity, D_F or
--M_2 / w_ref^2) relative to the largest value on the grid, 1 for 1/(s + 1). It is
-> 0 for SPR and < 0 for not PR; a PR but not SPR controller has a margin of zero or
-within round-off of it.
+-M_2 / w_ref^2) relative to the largest value on the grid and at the frequencies of the
+controller's poles (|Im lambda|; their angles for a discrete controller), where lightly
+damped resonances peak between grid points: 1 for 1/(s + 1). It is > 0 for SPR and
+< 0 for not PR; a PR but not SPR controller has a margin of zero or within round-off
+of it.
 """
 
 from __future__ import annotations
@@ -95,7 +97,7 @@ class PassivityResult:
     """The passivity test of the module docstring.
 
     ``margin``: min over the grid (refined) of lambda_min(weight(w) Phi(jw)) divided by
-    max ||weight(w) Phi(jw)||_2, the weight 1 + (w / ``weight_frequency``)^2 for a
+    max ||weight(w) Phi(jw)||_2 over the grid and the poles' frequencies, the weight 1 + (w / ``weight_frequency``)^2 for a
     strictly proper continuous controller, else 1 (``margin_absolute``: undivided).
     ``worst_frequency`` is where it is reached, in rad/s (inf: in the limit
     w -> infinity; for a discrete controller pi / dt is the Nyquist frequency).
@@ -371,6 +373,20 @@ def _passivity(ctrl: Controller, grid_points: int) -> PassivityResult:
     E, freq_g = E[ok], freq[ok]
     lmin = E[:, 0]
     norm = float(np.abs(E).max()) if E.size else 0.0
+    if n and E.size:  # the margin's scale: also at the poles' frequencies, where lightly
+        # damped resonances peak between grid points (design 1: 3.5x the grid's largest)
+        if dt > 0:
+            th = np.abs(np.angle(lam))
+            ppts, pfreq = np.exp(1j * th), th / dt
+        else:
+            pfreq = np.abs(lam.imag)
+            ppts = 1j * pfreq
+        far = np.min(np.abs(ppts[:, None] - lam[None, :]), axis=1) > 1e-6 * np.maximum(
+            np.abs(ppts), 1.0)  # not on a pole (a pole on the axis)
+        if far.any():
+            Ep = _phi_eigs(resp(ppts[far])) * np.atleast_1d(weight(pfreq[far]))[:, None]
+            Ep = Ep[np.all(np.isfinite(Ep), axis=1)]
+            norm = max(norm, float(np.abs(Ep).max(initial=0.0)))
     k = int(np.argmin(lmin)) if lmin.size else 0
     worst = float(freq_g[k]) if lmin.size else float("nan")
     margin = 0.0
