@@ -97,8 +97,9 @@ class PassivityResult:
     """The passivity test of the module docstring.
 
     ``margin``: min over the grid (refined) of lambda_min(weight(w) Phi(jw)) divided by
-    max ||weight(w) Phi(jw)||_2 over the grid and the poles' frequencies, the weight 1 + (w / ``weight_frequency``)^2 for a
-    strictly proper continuous controller, else 1 (``margin_absolute``: undivided).
+    max ||weight(w) Phi(jw)||_2 over the grid and the poles' frequencies, the weight
+    1 + (w / ``weight_frequency``)^2 for a strictly proper continuous controller, else 1
+    (``margin_absolute``: undivided).
     ``worst_frequency`` is where it is reached, in rad/s (inf: in the limit
     w -> infinity; for a discrete controller pi / dt is the Nyquist frequency).
     ``crossings``: frequencies where Phi is singular (imaginary eigenvalues of the
