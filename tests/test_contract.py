@@ -262,13 +262,15 @@ def test_passivity_margin_closed_form():
     assert r.margin == pytest.approx(0.5, rel=1e-9) and np.isinf(r.worst_frequency)
 
 
-def test_passivity_margin_of_a_sharp_resonance():
+@pytest.mark.parametrize("zeta", [1e-4, 1e-7])
+def test_passivity_margin_of_a_sharp_resonance(zeta):
     """G = d + s / (s^2 + 2 zeta s + 1) + 1 / (s + 3): 2 Re G(jw) = 2 d + 4 zeta w^2 /
     ((1 - w^2)^2 + (2 zeta w)^2) + 6 / (9 + w^2) falls to 2 d at infinity and peaks at
     2 d + 1 / zeta + 0.6 at w = 1, a peak 2e-4 wide that the log grid steps over. The
     relative margin is 2 d over that peak; the grid's largest value alone made it
-    hundreds of times too large."""
-    d, zeta = 0.1, 1e-4
+    hundreds of times too large (and 1e-7 is damped less than the 1e-6 that first
+    counted as a pole on the axis)."""
+    d = 0.1
     res = np.array([1.0, 2 * zeta, 1.0])
     den = np.polymul(res, [1.0, 3.0])
     num = np.polyadd(np.polyadd(d * den, np.polymul([1.0, 0.0], [1.0, 3.0])), res)
@@ -277,6 +279,35 @@ def test_passivity_margin_of_a_sharp_resonance():
     assert r.margin_absolute == pytest.approx(2 * d, rel=1e-9)
     assert np.isinf(r.worst_frequency)
     assert r.margin == pytest.approx(2 * d / (2 * d + 1 / zeta + 0.6), rel=1e-6)
+
+
+@pytest.mark.parametrize("zeta", [2e-6, 1e-5])
+@pytest.mark.parametrize("channels", ["siso", "mimo"])
+def test_a_sharp_resonance_does_not_excuse_a_dip(zeta, channels):
+    """0.1 + s / (s^2 + 2 zeta s + 1) - 2 c s / (s^2 + 2 s + 100), c = 0.1 + 1e-4: a peak
+    of Phi ~ 1 / zeta at w = 1 and a dip of 2 Re G to -2e-4 near w = 10 (evaluated here
+    directly): not PR. MIMO: the resonance in one channel, the dip in the other. The
+    round-off tolerance of the decisions must not scale with the resonance's peak (a
+    review found it did, and called these PR)."""
+    import scipy.linalg as sla
+    import scipy.signal as sig
+
+    c = 0.1 + 1e-4
+    p1 = sig.tf2ss([1.0, 0.0], [1.0, 2 * zeta, 1.0])
+    p2 = sig.tf2ss([-2 * c, 0.0], [1.0, 2.0, 100.0])
+    A = sla.block_diag(p1[0], p2[0])
+    if channels == "siso":
+        B, C, D = np.vstack([p1[1], p2[1]]), np.hstack([p1[2], p2[2]]), np.array([[0.1]])
+    else:
+        B = sla.block_diag(p1[1], p2[1])
+        C = sla.block_diag(p1[2], p2[2])
+        D = np.diag([0.1, 0.1])
+    ctrl = Controller(Ac=A, By=B, Br=np.zeros_like(B), Cc=C, Dc=D)
+    G = C @ np.linalg.solve(10j * np.eye(4) - A, B) + D
+    assert np.linalg.eigvalsh(G + G.conj().T)[0] < -1e-4   # the dip, from the matrices
+    r = passivity(ctrl)
+    assert not r.positive_real and not r.strictly_positive_real, r.reasons
+    assert r.margin < 0 and r.margin_absolute < -1e-4
 
 
 def test_passivity_mimo_not_pr_though_each_entry_is_spr():

@@ -42,7 +42,8 @@ DAMPING_EXAMPLE = {
     "timoshenko": "--set 'plant.damping={kelvin_voigt: {shear: 1e-7, bending: 1e-7}}'",
     "euler_bernoulli": "--set 'plant.damping={kelvin_voigt: {bending: 1e-7}}'",
     "wave": "--set 'plant.damping={kelvin_voigt: {strain: 1e-4}}'",
-    "general": "a G0 > 0 (plant.G0, the general class's dissipation)",
+    "general": "a nonzero, positive semidefinite plant.G0 (the general class's "
+               "dissipation)",
 }
 
 

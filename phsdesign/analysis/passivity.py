@@ -56,7 +56,9 @@ The reported ``margin`` is the grid minimum (with its limit at infinity, D_F or
 controller's poles (|Im lambda|; their angles for a discrete controller), where lightly
 damped resonances peak between grid points: 1 for 1/(s + 1). It is > 0 for SPR and
 < 0 for not PR; a PR but not SPR controller has a margin of zero or within round-off
-of it.
+of it. The decisions' round-off tolerance (MARGIN_RTOL) is relative to the grid's
+largest value only: a sharp resonance's peak would otherwise excuse a real dip of Phi
+elsewhere.
 """
 
 from __future__ import annotations
@@ -373,21 +375,26 @@ def _passivity(ctrl: Controller, grid_points: int) -> PassivityResult:
     ok = np.all(np.isfinite(E), axis=1)
     E, freq_g = E[ok], freq[ok]
     lmin = E[:, 0]
+    # the decisions' round-off scale: the grid's largest value (a resonance's peak,
+    # however high, must not excuse a dip elsewhere)
     norm = float(np.abs(E).max()) if E.size else 0.0
-    if n and E.size:  # the margin's scale: also at the poles' frequencies, where lightly
-        # damped resonances peak between grid points (design 1: 3.5x the grid's largest)
+    scale = norm  # the reported margin's: also at the poles' frequencies, where lightly
+    # damped resonances peak between grid points (design 1: 3.5x the grid's largest)
+    if n and E.size:
         if dt > 0:
             th = np.abs(np.angle(lam))
             ppts, pfreq = np.exp(1j * th), th / dt
         else:
             pfreq = np.abs(lam.imag)
             ppts = 1j * pfreq
-        far = np.min(np.abs(ppts[:, None] - lam[None, :]), axis=1) > 1e-6 * np.maximum(
-            np.abs(ppts), 1.0)  # not on a pole (a pole on the axis)
+        far = np.ones(ppts.shape, bool)  # as the grid: no point on a boundary pole
+        if boundary.any():
+            far = np.min(np.abs(ppts[:, None] - lam[boundary][None, :]), axis=1) > \
+                1e-6 * np.maximum(np.abs(ppts), 1.0)
         if far.any():
             Ep = _phi_eigs(resp(ppts[far])) * np.atleast_1d(weight(pfreq[far]))[:, None]
             Ep = Ep[np.all(np.isfinite(Ep), axis=1)]
-            norm = max(norm, float(np.abs(Ep).max(initial=0.0)))
+            scale = max(scale, float(np.abs(Ep).max(initial=0.0)))
     k = int(np.argmin(lmin)) if lmin.size else 0
     worst = float(freq_g[k]) if lmin.size else float("nan")
     margin = 0.0
@@ -473,7 +480,8 @@ def _passivity(ctrl: Controller, grid_points: int) -> PassivityResult:
     if strict and rel <= MARGIN_RTOL:
         reasons.append(f"SPR by the {method}; the grid margin {rel:.3g} is at round-off")
     return PassivityResult(
-        positive_real=bool(positive_real), strictly_positive_real=strict, margin=float(rel),
+        positive_real=bool(positive_real), strictly_positive_real=strict,
+        margin=float(margin / scale) if scale > 0 else 0.0,
         margin_absolute=float(margin), worst_frequency=worst, stable=stable, method=method,
         crossings=tuple(crossings), weight_frequency=w_ref,
         asymptotic_min_eig=None if M2 is None else
@@ -481,4 +489,5 @@ def _passivity(ctrl: Controller, grid_points: int) -> PassivityResult:
         noise_ratio=ratio, reasons=tuple(reasons), dt=dt, ph_epsilon=ph_eps,
         grid={"points": len(freq_g), "modal": bool(resp.modal),
               "f_min": float(freq_g[0]) if freq_g.size else None,
-              "f_max": float(freq_g[-1]) if freq_g.size else None, "max_norm": norm})
+              "f_max": float(freq_g[-1]) if freq_g.size else None, "max_norm": norm,
+              "margin_scale": scale})
