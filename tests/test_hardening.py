@@ -40,6 +40,30 @@ def test_deeply_nested_yaml(runner, tmp_path):
     one_line(design_cli(runner, flow, tmp_path / "o"), 2, "flow.yaml")
 
 
+def test_the_depth_limit_stops_the_parser_at_its_level():
+    """A document nested past the limit is refused at the limit's level, before the
+    parser reads the rest: a list 2000 levels deep that is never closed (a syntax error
+    at its end) is refused for its depth, not for its syntax. The limit's own levels:
+    32 nested lists hold a scalar at level 33 (the root is level 1)."""
+    import yaml
+
+    from phsdesign.spec.yamlio import MAX_CONFIG_DEPTH
+
+    with pytest.raises(yaml.YAMLError, match=f"nesting deeper than {MAX_CONFIG_DEPTH}"):
+        safe_load("[" * 2000 + "1" + "]" * 10)
+    d = MAX_CONFIG_DEPTH - 1
+    v = safe_load("[" * d + "1" + "]" * d)   # 31 lists and the scalar at level 32
+    for _ in range(d):
+        (v,) = v
+    assert v == 1
+    for text in ("[" * (d + 1) + "1" + "]" * (d + 1), "a: " + "[" * d + "1" + "]" * d):
+        with pytest.raises(yaml.YAMLError, match="nesting deeper"):
+            safe_load(text)
+    with pytest.raises(yaml.YAMLError) as exc:  # a syntax error within the limit
+        safe_load("[" * 5 + "1" + "]" * 4)
+    assert "nesting" not in str(exc.value)
+
+
 @pytest.mark.parametrize("expr", ["-" * 990 + "1", " + ".join(["z"] * 100_000),
                                   "z" + "**z" * 80, "(" * 300 + "z" + ")" * 300])
 def test_huge_expressions_name_the_key(runner, tmp_path, expr):

@@ -39,6 +39,20 @@ class _SafeLoader(yaml.SafeLoader):
     given twice is an error naming both lines (YAML 1.1 keeps the last silently).
     """
 
+    def compose_node(self, parent, index):
+        """The depth limit while the document is composed: one nested deeper than
+        MAX_CONFIG_DEPTH is refused at that level, before PyYAML's scanner (its cost is
+        quadratic in flow depth: 2 s for a list 1000 levels deep) reads the rest. The
+        same levels as :func:`_check_size`'s (the root is level 1); aliases are counted
+        there, as expanded."""
+        self._depth = getattr(self, "_depth", 0) + 1
+        try:
+            if self._depth > MAX_CONFIG_DEPTH:
+                raise YAMLLimitError(f"nesting deeper than {MAX_CONFIG_DEPTH} levels")
+            return super().compose_node(parent, index)
+        finally:
+            self._depth -= 1
+
     def construct_mapping(self, node, deep=False):
         seen = {}
         for key_node, _ in node.value:
