@@ -398,6 +398,9 @@ def test_check_rc_matches_frequency_bound_at_160(beam160):
     assert not check_rc(p.A_K, p.C_K, b.a_star * (1 + 1e-3)).admissible
 
 
+# 6-7 s: behind -m slow; test_admissible's fresh-decomposition brackets (random problems
+# and the paper's beam at n_c = 80) make the same independent checks in make test
+@pytest.mark.slow
 def test_admissible_bound_bracket_at_160(beam160):
     """Independent confirmation of the reported bound (lo admissible, hi not).
 
