@@ -80,13 +80,17 @@ def spectrum_convergence(res) -> Figure:
         ax.loglog(h, floor, color="0.5", ls="--", lw=1,
                   label="round-off bound of mode 1 (eps rho(A) / |lambda|)")
     roundoff = bool(conv.get("at_roundoff"))
-    if not roundoff:
-        ref = E[0, 0] * (h / h[0]) ** 2
-        ax.loglog(h, ref, "k:", lw=1, label="slope 2")
+    order = conv.get("observed_order")
+    if not roundoff:  # a reference line of the observed order (2, the staggered grid's,
+        # when none is observed)
+        observed = order is not None and bool(np.isfinite(order))
+        slope = float(order) if observed else 2.0
+        ref = E[0, 0] * (h / h[0]) ** slope
+        ax.loglog(h, ref, "k:", lw=1,
+                  label=f"slope {slope:.2f} (observed)" if observed else "slope 2")
     n = [r["n_c"] for r in conv["rows"]]
     ax.set_xlabel("grid step h [m]  (n_c = " + ", ".join(map(str, n)) + ")")
     ax.set_ylabel("relative error of the eigenvalue")
-    order = conv.get("observed_order")
     ax.set_title(f"{res.name}: discretized vs exact open-loop spectrum"
                  + (", at round-off (no order to observe)" if roundoff else
                     f", observed order {order:.2f}" if order is not None
