@@ -215,13 +215,13 @@ def convergence_table(cfg: dict, exact: np.ndarray, sizes, modes: int = 5,
             o = np.log(ea / eb) / np.log(ha / hb)
         o[(ea <= np.array(a["noise_floor"])) | (eb <= np.array(b["noise_floor"]))] = np.nan
         orders.append(o.tolist())
-    finite = np.isfinite(np.array(orders, float)) if orders else np.zeros(0, bool)
+    table = np.array(orders, float)
     at_roundoff = bool(ref.size) and all(
         np.all(np.array(r["relative_error"]) <= np.array(r["noise_floor"])) for r in rows)
     return {"modes": int(ref.size), "exact": ref.imag.tolist() if lossless else
             [[z.real, z.imag] for z in ref], "rows": rows, "order": orders,
-            "observed_order": (float(np.nanmedian(np.array(orders, float)))
-                               if finite.any() else float("nan"))
+            "observed_order": (float(np.nanmedian(table))
+                               if np.isfinite(table).any() else float("nan"))
             if orders and ref.size else None, "at_roundoff": at_roundoff}
 
 

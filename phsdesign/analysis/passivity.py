@@ -275,6 +275,15 @@ def _residues_ok(A, B, C, lam, V, boundary, reasons) -> bool:
     return True
 
 
+def _off_poles(pts, poles) -> np.ndarray:
+    """Which evaluation points lie off the ``poles`` (those on the stability boundary),
+    by more than 1e-6 of their own magnitude (or of 1)."""
+    if poles.size == 0:
+        return np.ones(pts.shape, bool)
+    return np.min(np.abs(pts[:, None] - poles[None, :]), axis=1) > \
+        1e-6 * np.maximum(np.abs(pts), 1.0)
+
+
 def passivity(ctrl: Controller, grid_points: int = GRID_POINTS) -> PassivityResult:
     """The passivity test of the module docstring for ``ctrl`` (continuous or discrete).
 
@@ -345,8 +354,7 @@ def _passivity(ctrl: Controller, grid_points: int) -> PassivityResult:
         freq = np.r_[0.0, np.geomspace(lo, hi, grid_points - 1)]
         pts = 1j * freq
     if n and boundary.any():  # no grid point on a pole
-        far = np.min(np.abs(pts[:, None] - lam[boundary][None, :]), axis=1)
-        keep = far > 1e-6 * np.maximum(np.abs(pts), 1.0)
+        keep = _off_poles(pts, lam[boundary])
         pts, freq = pts[keep], freq[keep]
         if dt > 0:
             theta = theta[keep]
@@ -387,10 +395,7 @@ def _passivity(ctrl: Controller, grid_points: int) -> PassivityResult:
         else:
             pfreq = np.abs(lam.imag)
             ppts = 1j * pfreq
-        far = np.ones(ppts.shape, bool)  # as the grid: no point on a boundary pole
-        if boundary.any():
-            far = np.min(np.abs(ppts[:, None] - lam[boundary][None, :]), axis=1) > \
-                1e-6 * np.maximum(np.abs(ppts), 1.0)
+        far = _off_poles(ppts, lam[boundary])  # as the grid: not on a boundary pole
         if far.any():
             Ep = _phi_eigs(resp(ppts[far])) * np.atleast_1d(weight(pfreq[far]))[:, None]
             Ep = Ep[np.all(np.isfinite(Ep), axis=1)]

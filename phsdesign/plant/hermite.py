@@ -356,6 +356,16 @@ def discretize(pde: PortHamiltonianPDE, N: int, method: str = "fem", degree: int
                            shape=(sizes[r], sizes[c])).toarray()
         return M
 
+    def end_dof(k, end):
+        """Global C1 index of component k (0 translation, 1 rotation) at ``end``: the
+        end's value function for the translation under A (w_t) and for the rotation
+        under B (M), the slope function otherwise; -1 where the end holds it."""
+        which = ("value" if k == 0 else "slope") if sch == "A" else \
+            ("slope" if k == 0 else "value")
+        e_loc = (0 if which == "value" else 1) if end == "left" else \
+            (2 if which == "value" else 3)
+        return c1dofs[0 if end == "left" else E - 1, e_loc]
+
     inv_L = [None, None]
     inv_L[c1v] = (lambda z, f=pde.L_diag[c1v]: 1.0 / np.asarray(f(z), float))
     merged = merged_bodies(pde, sch)
@@ -364,8 +374,7 @@ def discretize(pde: PortHamiltonianPDE, N: int, method: str = "fem", degree: int
         if v == c1v:
             Mc = form(v, v, inv_L[v])
             for end, k in merged:  # the body's m w_t(end)^2 (J w_zt(end)^2) / 2
-                e_loc = (0 if k == 0 else 1) if end == "left" else (2 if k == 0 else 3)
-                g = c1dofs[0 if end == "left" else E - 1, e_loc]
+                g = end_dof(k, end)
                 Mc[g, g] += float(pde.terminations[end][k].body)
             Cl = np.linalg.cholesky(0.5 * (Mc + Mc.T))
             Ti = sla.solve_triangular(Cl, np.eye(sizes[v]), lower=True).T
@@ -403,12 +412,7 @@ def discretize(pde: PortHamiltonianPDE, N: int, method: str = "fem", degree: int
     def end_column(k, end):
         """Raw column of component k (0 translation, 1 rotation) at ``end``."""
         col = np.zeros(sizes[c1v])
-        node = 0 if end == "left" else E
-        which = ("value" if k == 0 else "slope") if sch == "A" else \
-            ("slope" if k == 0 else "value")
-        e_loc = (0 if which == "value" else 1) if end == "left" else \
-            (2 if which == "value" else 3)
-        g = c1dofs[0 if end == "left" else E - 1, e_loc]
+        g = end_dof(k, end)
         if g < 0:
             raise ConfigError("plant.boundary", "a port on a component that is not held",
                               f"{end} component {k}")
@@ -418,7 +422,6 @@ def discretize(pde: PortHamiltonianPDE, N: int, method: str = "fem", degree: int
             sign = (-1.0 if end == "right" else 1.0) if k == 0 else \
                 (1.0 if end == "right" else -1.0)
         col[g] = sign
-        del node
         full = np.zeros(nf)
         full[off[c1v]:off[c1v + 1]] = Ys[c1v].T @ col
         return full

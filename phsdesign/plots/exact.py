@@ -81,9 +81,9 @@ def spectrum_convergence(res) -> Figure:
                   label="round-off bound of mode 1 (eps rho(A) / |lambda|)")
     roundoff = bool(conv.get("at_roundoff"))
     order = conv.get("observed_order")
+    observed = order is not None and bool(np.isfinite(order))
     if not roundoff:  # a reference line of the observed order (2, the staggered grid's,
         # when none is observed)
-        observed = order is not None and bool(np.isfinite(order))
         slope = float(order) if observed else 2.0
         ref = E[0, 0] * (h / h[0]) ** slope
         ax.loglog(h, ref, "k:", lw=1,
@@ -93,8 +93,7 @@ def spectrum_convergence(res) -> Figure:
     ax.set_ylabel("relative error of the eigenvalue")
     ax.set_title(f"{res.name}: discretized vs exact open-loop spectrum"
                  + (", at round-off (no order to observe)" if roundoff else
-                    f", observed order {order:.2f}" if order is not None
-                    and np.isfinite(order) else ""), fontsize=10)
+                    f", observed order {order:.2f}" if observed else ""), fontsize=10)
     ax.grid(True, which="both", alpha=0.3)
     ax.legend(fontsize=8)
     log_labels(ax.xaxis, ax.yaxis)
